@@ -1,0 +1,41 @@
+"""``causal-predict``: the project's one command-line tool."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import demo, sim
+
+
+class UsageError(ValueError):
+    """Bad command-line input, reported as one line."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="causal-predict",
+        description="Crowd simulation with counterfactual causal labels, causal forecasting and ROS 2 tools.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sim.add_parser(sub)
+    demo.add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except KeyboardInterrupt:
+        print("causal-predict: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as e:
+        # Every expected failure (bad files, bad options) is a ValueError or OSError with a
+        # one-line message; anything else is a bug and keeps its traceback.
+        message = str(e).splitlines()[0] if str(e) else type(e).__name__
+        print(f"causal-predict: error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

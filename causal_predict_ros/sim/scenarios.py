@@ -12,11 +12,11 @@ import numpy as np
 SCENARIOS = ("open_area", "density", "narrow_street")
 MIN_SEPARATION = 0.5   # m between any two starts
 CIRCLE_RADIUS = 5.0    # m, the ego's crossing circle (open area)
-SQUARE_HALF = 5.0      # m, half side of the square crossed by the other walkers
+SQUARE_HALF = 4.0      # m, half side of the square crossed by the other walkers
 FOLLOWER_PROB = 0.2
 FOLLOW_GAP = 1.2       # m behind the leader's start
 FOLLOW_NOISE = 0.9     # m, uniform noise per axis
-STREET_LENGTH = 16.0   # m (narrow street, along x)
+STREET_LENGTH = 18.0   # m (narrow street, along x)
 STREET_WIDTH = 4.0     # m
 
 
@@ -118,12 +118,12 @@ def density(rng: np.random.Generator) -> Layout:
     ego, ego_goal = b.pos[0], b.goal[0]
     heading = (ego_goal - ego) / np.hypot(*(ego_goal - ego))
     side = np.array([-heading[1], heading[0]])
-    for _ in range(int(rng.integers(4, 9))):            # near the ego, crossing its path
+    for _ in range(int(rng.integers(3, 6))):            # near the ego, crossing its path
         def near():
             start = ego + heading * rng.uniform(1.0, 6.0) + side * rng.uniform(-2.5, 2.5)
             return start, start + 2 * (ego + heading * CIRCLE_RADIUS - start)
         b.add(near)
-    for _ in range(int(rng.integers(6, 11))):           # behind the ego, walking its way
+    for _ in range(int(rng.integers(11, 17))):          # behind the ego, walking its way
         def behind():
             start = ego - heading * rng.uniform(0.8, 4.0) + side * rng.uniform(-2.0, 2.0)
             return start, start + heading * 2 * CIRCLE_RADIUS

@@ -1,20 +1,24 @@
-# Everything a fresh clone needs. `make test` and `make demo` build the environment first.
+# Everything a fresh clone needs: `make test` and `make demo` build the environment first.
 PYTHON ?= python3.11
 VENV   := .venv
 PY     := $(VENV)/bin/python
+PIP    := $(PY) -m pip --quiet --disable-pip-version-check
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test demo bench clean lint
+.PHONY: venv test demo bench colcon clean
 
 venv: $(STAMP)
 
-$(STAMP): setup.py setup.cfg requirements.txt
+# Re-runs only when the requirements or the package metadata change.
+$(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -r requirements.txt
-	$(PY) -m pip install --quiet --no-deps -e .
-	-$(PY) -m pip install --quiet pyrvo==0.4.3
+	$(PIP) install --upgrade pip
+	$(PIP) install torch==2.13.0
+	$(PIP) install -r requirements.txt
+	$(PIP) install --no-deps -e .
+	@# pyrvo (C++ RVO2) is the reference the engine is checked and benchmarked against; its tests
+	@# skip cleanly where it cannot be installed.
+	-$(PIP) install pyrvo==0.4.3
 	@touch $(STAMP)
 
 test: venv
@@ -25,6 +29,10 @@ demo: venv
 
 bench: venv
 	$(PY) bench/bench_labels.py
+
+# Build the package as a ROS 2 workspace would (colcon from PyPI), into build/ and install/.
+colcon: venv
+	. $(VENV)/bin/activate && colcon --log-base log build --base-paths . --build-base build --install-base install
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info

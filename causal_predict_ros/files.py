@@ -18,6 +18,9 @@ def atomic_path(path: Path):
     os.close(fd)
     try:
         yield Path(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)      # mkstemp's 0600 would make outputs private
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)

@@ -46,7 +46,11 @@ def render(data: dict, scenes, out: Path, columns: int = 3, ego: int = 0, title:
     scenes = list(scenes)
     rows = max(1, -(-len(scenes) // columns))
     cols = min(columns, len(scenes))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.6 * rows + 0.5), squeeze=False)
+    # Panel height follows the scenes' shape, so a narrow street does not float in white space.
+    pts = data["trajectories"][scenes].reshape(-1, 2)
+    span = np.nanmax(pts, axis=0) - np.nanmin(pts, axis=0)
+    aspect = float(np.clip(span[1] / max(span[0], 1e-6), 0.3, 1.2))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.6 * aspect * rows + 0.9), squeeze=False)
     for ax in axes.flat[len(scenes):]:
         ax.axis("off")
     for ax, s in zip(axes.flat, scenes):
@@ -56,10 +60,10 @@ def render(data: dict, scenes, out: Path, columns: int = 3, ego: int = 0, title:
     handles += [Line2D([], [], color=c, lw=1.4, label=name) for name, c in CATEGORY_STYLE.values()]
     handles += [Line2D([], [], color="gray", ls="-", label="observed (3.2 s)"),
                 Line2D([], [], color="gray", ls="--", label="future (4.8 s)")]
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.05, 1, 0.97 if title else 1))
+    fig.tight_layout(rect=(0, 0.08, 1, 0.97 if title else 1))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     from ..files import atomic_path

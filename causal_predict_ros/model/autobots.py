@@ -1,0 +1,180 @@
+"""An AutoBots-family forecaster that predicts every agent of a scene in one pass.
+
+Encoder (AutoBots): per layer, temporal attention along each agent's own 8 observed steps, then social
+attention across agents at each time step. Decoder (AutoBots): 12 learned queries per agent attend to
+each other and to that agent's encoded history; one Laplace distribution per future step.
+
+Two choices make counterfactual queries exact and cheap:
+- every agent is encoded in its own frame (frames.py) and social attention sees other agents only
+  through pairwise relative geometry (a per-head attention bias plus geometric values), so nothing
+  depends on a scene-wide statistic;
+- a counterfactual "agent j removed" is a key mask in social attention. Variants share the first
+  temporal layer and the pairwise geometry, and masking j gives the same forecasts as deleting j's
+  history from the input (test/test_model.py checks it to 1e-4 m).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from . import frames
+
+OBS, PRED = 8, 12
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    d_model: int = 64
+    heads: int = 4
+    ff: int = 192
+    encoder_layers: int = 2
+    decoder_layers: int = 2
+    dropout: float = 0.1
+    geometry_dim: int = 8          # geometric value features per head in social attention
+    projection: tuple = (256, 128)  # regulariser head after the flattened ego encoding
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["projection"] = list(self.projection)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ModelConfig":
+        d = dict(d)
+        if "projection" in d:
+            d["projection"] = tuple(d["projection"])
+        return cls(**d)
+
+
+def pair_features(hist, valid, origin, rot):
+    """(B, T, N, N, 7): j relative to i at each step, in i's frame: offset, distance, relative velocity,
+    and the rotation between the two frames (cos, sin)."""
+    vel = torch.zeros_like(hist)
+    vel[..., 1:, :] = (hist[..., 1:, :] - hist[..., :-1, :]) / 0.4
+    vel = vel * (valid[..., :, None] & torch.cat([valid[..., :1], valid[..., :-1]], -1)[..., None])
+    pos = hist.transpose(1, 2)                                   # (B, T, N, 2)
+    v = vel.transpose(1, 2)
+    offset = pos[:, :, None, :, :] - pos[:, :, :, None, :]       # [b, t, i, j] = p_j - p_i
+    dvel = v[:, :, None, :, :] - v[:, :, :, None, :]
+    offset = torch.einsum("bixy,btijy->btijx", rot, offset)     # into i's frame
+    dvel = torch.einsum("bixy,btijy->btijx", rot, dvel)
+    # Relative rotation between frames: i's forward axis against j's.
+    fwd = rot[..., 1, :]                                         # (B, N, 2) forward axis in world
+    cos = torch.einsum("bix,bjx->bij", fwd, fwd)
+    sin = fwd[:, :, None, 0] * fwd[:, None, :, 1] - fwd[:, :, None, 1] * fwd[:, None, :, 0]
+    T = hist.shape[2]
+    rel_rot = torch.stack([cos, sin], -1)[:, None].expand(-1, T, -1, -1, -1)
+    feats = torch.cat([offset, offset.norm(dim=-1, keepdim=True), dvel, rel_rot], -1)
+    return torch.nan_to_num(feats, nan=0.0, posinf=0.0, neginf=0.0)
+
+
+class SocialAttention(nn.Module):
+    """Attention across agents at each time step, with relative geometry as bias and values."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        d, h, g = cfg.d_model, cfg.heads, cfg.geometry_dim
+        self.h, self.dh, self.g = h, d // h, g
+        self.norm = nn.LayerNorm(d)
+        self.qkv = nn.Linear(d, 3 * d)
+        self.geometry = nn.Sequential(nn.Linear(7, 32), nn.GELU(), nn.Linear(32, h * (1 + g)))
+        self.out = nn.Linear(d + h * g, d)
+        self.drop = nn.Dropout(cfg.dropout)
+        self.ff = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, cfg.ff), nn.GELU(), nn.Dropout(cfg.dropout),
+                                nn.Linear(cfg.ff, d), nn.Dropout(cfg.dropout))
+
+    def forward(self, x, pairs, allowed):
+        """x (B, V, N, T, d); pairs (B, T, N, N, 7); allowed (B, V, T, N, N) key mask [i attends j]."""
+        B, V, N, T, d = x.shape
+        h, dh, g = self.h, self.dh, self.g
+        q, k, v = self.qkv(self.norm(x)).view(B, V, N, T, 3, h, dh).unbind(4)
+        geo = self.geometry(pairs).view(B, T, N, N, h, 1 + g)
+        bias, geo_val = geo[..., 0].permute(0, 1, 4, 2, 3), geo[..., 1:]      # (B,T,h,N,N), (B,T,N,N,h,g)
+        scores = torch.einsum("bvithd,bvjthd->bvthij", q, k) / dh ** 0.5 + bias[:, None]
+        scores = scores.masked_fill(~allowed[:, :, :, None], float("-inf"))
+        attn = self.drop(torch.softmax(scores, dim=-1))
+        out_v = torch.einsum("bvthij,bvjthd->bvithd", attn, v).reshape(B, V, N, T, d)
+        out_g = torch.einsum("bvthij,btijhg->bvithg", attn, geo_val).reshape(B, V, N, T, h * g)
+        x = x + self.drop(self.out(torch.cat([out_v, out_g], -1)))
+        return x + self.ff(x)
+
+
+class Forecaster(nn.Module):
+    def __init__(self, cfg: ModelConfig = ModelConfig()):
+        super().__init__()
+        self.cfg = cfg
+        d = cfg.d_model
+        self.embed = nn.Linear(4, d)
+        self.time = nn.Parameter(torch.randn(OBS, d) * 0.02)
+        self.temporal = nn.ModuleList([
+            nn.TransformerEncoderLayer(d, cfg.heads, cfg.ff, cfg.dropout, activation="gelu", batch_first=True,
+                                       norm_first=True) for _ in range(cfg.encoder_layers)])
+        self.social = nn.ModuleList([SocialAttention(cfg) for _ in range(cfg.encoder_layers)])
+        self.queries = nn.Parameter(torch.randn(PRED, d) * 0.02)
+        self.decoder = nn.ModuleList([
+            nn.TransformerDecoderLayer(d, cfg.heads, cfg.ff, cfg.dropout, activation="gelu", batch_first=True,
+                                       norm_first=True) for _ in range(cfg.decoder_layers)])
+        self.head = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, 4))
+        p1, p2 = cfg.projection
+        self.projection = nn.Sequential(nn.Linear(OBS * d, p1), nn.ReLU(), nn.Linear(p1, p2))
+
+    def encode(self, hist, valid, keep=None):
+        """Encoded histories (B, V, N, T, d) and the frames. hist (B, N, T, 2) world, NaN allowed where
+        invalid; valid (B, N, T); keep (B, V, N) which agents each variant keeps (default: one variant
+        with every agent that has an observation)."""
+        B, N, T, _ = hist.shape
+        assert T == OBS, f"expected {OBS} observed steps, got {T}"
+        hist = torch.where(valid[..., None], hist, torch.zeros_like(hist))
+        origin, rot = frames.agent_frames(hist, valid)
+        local = frames.to_local(hist, origin, rot)
+        step = torch.zeros_like(local)
+        both = valid[..., 1:] & valid[..., :-1]
+        step[..., 1:, :] = torch.where(both[..., None], local[..., 1:, :] - local[..., :-1, :], 0.0)
+        local = torch.where(valid[..., None], local, torch.zeros_like(local))
+        x = self.embed(torch.cat([local, step], -1)) + self.time
+        if keep is None:
+            keep = valid.any(-1)[:, None]
+        V = keep.shape[1]
+        # An agent with no observation at all still needs one key for its own (discarded) attention.
+        pad = ~valid
+        pad[..., -1] &= valid.any(-1)
+        pairs = pair_features(hist, valid, origin, rot)
+        eye = torch.eye(N, dtype=torch.bool, device=hist.device)
+        allowed = (valid.transpose(1, 2)[:, None, :, None, :] & keep[:, :, None, None, :]) | eye
+        x = x[:, None].expand(B, V, N, T, x.shape[-1])
+        for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
+            if layer == 0 and V > 1:
+                # The first temporal layer sees one agent at a time: the same in every variant.
+                x = temporal(x[:, 0].reshape(B * N, T, -1), src_key_padding_mask=pad.reshape(B * N, T))
+                x = x.view(B, 1, N, T, -1).expand(B, V, N, T, x.shape[-1])
+            else:
+                x = temporal(x.reshape(B * V * N, T, -1),
+                             src_key_padding_mask=pad[:, None].expand(B, V, N, T).reshape(B * V * N, T))
+                x = x.view(B, V, N, T, -1)
+            x = social(x, pairs, allowed)
+        return x, origin, rot, pad
+
+    def decode(self, memory, pad):
+        """Laplace location and scale (B, V, N, 12, 2) in each agent's frame."""
+        B, V, N, T, d = memory.shape
+        q = self.queries.expand(B * V * N, PRED, d)
+        mem = memory.reshape(B * V * N, T, d)
+        mask = pad[:, None].expand(B, V, N, T).reshape(B * V * N, T)
+        for layer in self.decoder:
+            q = layer(q, mem, memory_key_padding_mask=mask)
+        out = self.head(q).view(B, V, N, PRED, 4)
+        return out[..., :2], torch.nn.functional.softplus(out[..., 2:]) + 1e-3
+
+    def forward(self, hist, valid, keep=None):
+        """Forecasts in the world frame: dict(mu, scale (B, V, N, 12, 2), memory, origin, rot)."""
+        memory, origin, rot, pad = self.encode(hist, valid, keep)
+        mu, scale = self.decode(memory, pad)
+        mu_world = frames.to_world(mu, origin[:, None], rot[:, None])
+        return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot}
+
+    def embedding(self, memory: torch.Tensor) -> torch.Tensor:
+        """The regulariser's L2-normalised projection of encoded histories (..., T, d) -> (..., p)."""
+        z = self.projection(memory.flatten(-2))
+        return torch.nn.functional.normalize(z, dim=-1)

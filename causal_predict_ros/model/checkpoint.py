@@ -1,0 +1,66 @@
+"""Checkpoint files: weights, model config and metadata, loaded without running any code.
+
+A checkpoint is a plain ``torch.save`` of a dict of tensors and JSON-like values, read back with
+``torch.load(weights_only=True)``, which refuses anything but tensors and primitive containers.
+"""
+from __future__ import annotations
+
+import pickle
+import zipfile
+from pathlib import Path
+
+import torch
+
+from ..files import atomic_path
+from .autobots import Forecaster, ModelConfig
+
+FORMAT = "causal_predict_ros.forecaster"
+FORMAT_VERSION = 1
+
+
+class ModelLoadError(ValueError):
+    """A model file that is missing, corrupt or incompatible with this version."""
+
+
+def save(path: Path, model: Forecaster, metadata: dict | None = None, extra: dict | None = None) -> None:
+    """Write a model (and, for training checkpoints, ``extra`` state such as optimiser tensors)."""
+    blob = {"format": FORMAT, "format_version": FORMAT_VERSION, "config": model.cfg.to_dict(),
+            "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+            "metadata": metadata or {}}
+    if extra:
+        blob["extra"] = extra
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        torch.save(blob, tmp)
+
+
+def read(path: Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ModelLoadError(f"{path}: no such model file")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, zipfile.BadZipFile, EOFError, OSError, ValueError,
+            AttributeError, TypeError) as e:
+        raise ModelLoadError(f"{path}: not a readable model file ({type(e).__name__}: "
+                             f"{str(e).splitlines()[0] if str(e) else ''})") from None
+    if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+        raise ModelLoadError(f"{path}: not a causal_predict_ros model file")
+    if blob.get("format_version") != FORMAT_VERSION:
+        raise ModelLoadError(f"{path}: model format version {blob.get('format_version')} is not supported "
+                             f"(this version reads {FORMAT_VERSION})")
+    return blob
+
+
+def load(path: Path) -> tuple[Forecaster, dict]:
+    """The model (in eval mode) and its metadata."""
+    blob = read(path)
+    try:
+        model = Forecaster(ModelConfig.from_dict(blob["config"]))
+        model.load_state_dict(blob["state_dict"])
+    except (KeyError, TypeError, RuntimeError, ValueError) as e:
+        raise ModelLoadError(f"{path}: incompatible model ({type(e).__name__}: "
+                             f"{str(e).splitlines()[0] if str(e) else ''})") from None
+    model.eval()
+    return model, blob.get("metadata", {})

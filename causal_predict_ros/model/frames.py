@@ -1,0 +1,50 @@
+"""Per-agent frames: each agent's history seen from its last observed position, heading along +y.
+
+This is the paper's ego normalisation applied to every agent at once. It uses only the agent's own
+observed history, never a statistic over the scene, so removing another agent cannot change it.
+"""
+from __future__ import annotations
+
+import torch
+
+MIN_STEP = 1e-3  # m: a last displacement shorter than this gives no heading (the frame stays world-aligned)
+
+
+def last_valid(valid: torch.Tensor) -> torch.Tensor:
+    """Index of the last True along the last axis (0 where none)."""
+    T = valid.shape[-1]
+    idx = torch.arange(T, device=valid.device).expand_as(valid)
+    return torch.where(valid, idx, torch.zeros_like(idx)).amax(-1)
+
+
+def agent_frames(hist: torch.Tensor, valid: torch.Tensor):
+    """Origins (..., 2) and rotations (..., 2, 2) mapping world offsets into each agent's frame.
+
+    hist (..., T, 2) world positions (anything where invalid), valid (..., T) bool.
+    """
+    T = hist.shape[-2]
+    last = last_valid(valid)
+    origin = torch.gather(hist, -2, last[..., None, None].expand(*last.shape, 1, 2)).squeeze(-2)
+    # The previous valid step before the last one, for the heading.
+    idx = torch.arange(T, device=hist.device).expand_as(valid)
+    before = valid & (idx < last[..., None])
+    prev = torch.where(before, idx, torch.full_like(idx, -1)).amax(-1)
+    prev_pos = torch.gather(hist, -2, prev.clamp(min=0)[..., None, None].expand(*prev.shape, 1, 2)).squeeze(-2)
+    step = origin - prev_pos
+    length = step.norm(dim=-1)
+    has_heading = (prev >= 0) & (length > MIN_STEP)
+    unit = torch.where(has_heading[..., None], step / length.clamp(min=MIN_STEP)[..., None],
+                       torch.tensor([0.0, 1.0], dtype=hist.dtype, device=hist.device))
+    # Rotate so that `unit` maps to +y: rows are (right, forward) = ((uy, -ux), (ux, uy)).
+    ux, uy = unit[..., 0], unit[..., 1]
+    rot = torch.stack([torch.stack([uy, -ux], -1), torch.stack([ux, uy], -1)], -2)
+    return origin, rot
+
+
+def to_local(points: torch.Tensor, origin: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
+    """World points (..., K, 2) into the frames (origin (..., 2), rot (..., 2, 2))."""
+    return torch.einsum("...ab,...kb->...ka", rot, points - origin[..., None, :])
+
+
+def to_world(points: torch.Tensor, origin: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
+    return torch.einsum("...ba,...kb->...ka", rot, points) + origin[..., None, :]

@@ -1,0 +1,81 @@
+"""The prediction path shared by the predictor node, ``bag eval`` and ``eval``."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from . import checkpoint
+from .autobots import OBS, PRED
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+
+
+@dataclass
+class Prediction:
+    forecasts: np.ndarray          # (N, 12, 2) world frame; NaN for agents without a last observation
+    effects: np.ndarray | None     # (N, N): effects[i, j] of removing j on i's forecast, metres; NaN diagonal
+
+
+def resolve_model(name_or_path) -> Path:
+    """A path, or the name of a shipped model (``synthetic_ranking`` or ``synthetic_ranking.pt``)."""
+    p = Path(name_or_path)
+    if p.exists() or p.parent != Path("."):
+        return p
+    shipped = MODELS_DIR / (p.name if p.suffix == ".pt" else p.name + ".pt")
+    return shipped if shipped.exists() else p
+
+
+class Predictor:
+    def __init__(self, model: torch.nn.Module, metadata: dict | None = None):
+        self.model = model.eval()
+        self.metadata = metadata or {}
+
+    @classmethod
+    def load(cls, path, threads: int | None = None) -> "Predictor":
+        """Load a checkpoint (raises ModelLoadError). ``threads`` sets torch's intra-op thread count."""
+        if threads is not None:
+            torch.set_num_threads(int(threads))
+        model, metadata = checkpoint.load(resolve_model(path))
+        return cls(model, metadata)
+
+    @staticmethod
+    def check_history(history) -> np.ndarray:
+        h = np.array(history, dtype=np.float64, copy=True)
+        if h.ndim != 3 or h.shape[1:] != (OBS, 2):
+            raise ValueError(f"history must have shape (N, {OBS}, 2), got {h.shape}")
+        if np.isinf(h).any():
+            raise ValueError("history contains inf values")
+        return h
+
+    def predict(self, history, effects: bool = True) -> Prediction:
+        h = self.check_history(history)
+        N = h.shape[0]
+        if N == 0:
+            return Prediction(np.zeros((0, PRED, 2)), np.zeros((0, 0)) if effects else None)
+        valid = np.isfinite(h).all(-1)
+        # Work in float32 about the scene's first valid point; the model itself is translation
+        # invariant (every agent in its own frame), this only keeps float32 precise far from the origin.
+        anchor = h[valid][0] if valid.any() else np.zeros(2)
+        hist = torch.from_numpy(np.nan_to_num(h - anchor).astype(np.float32))[None]
+        vmask = torch.from_numpy(valid)[None]
+        seen = valid.any(-1)
+        if effects:
+            keep = np.tile(seen, (N + 1, 1))
+            keep[np.arange(1, N + 1), np.arange(N)] = False
+        else:
+            keep = seen[None]
+        with torch.inference_mode():
+            mu = self.model(hist, vmask, torch.from_numpy(keep)[None])["mu"][0].double().numpy()
+        mu = mu + anchor
+        has_forecast = valid[:, -1]
+        forecasts = np.where(has_forecast[:, None, None], mu[0], np.nan)
+        out_effects = None
+        if effects:
+            gap = np.linalg.norm(mu[1:] - mu[0][None], axis=-1).mean(-1)     # [j, i]
+            out_effects = gap.T.copy()
+            out_effects[~has_forecast] = np.nan
+            out_effects[np.arange(N), np.arange(N)] = np.nan
+        return Prediction(forecasts, out_effects)

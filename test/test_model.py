@@ -1,0 +1,153 @@
+"""The forecaster: counterfactuals by masking are exact, the Predictor API, safe checkpoint loading."""
+
+import numpy as np
+import pytest
+import torch
+
+from causal_predict_ros import Predictor
+from causal_predict_ros.model import checkpoint
+from causal_predict_ros.model.autobots import Forecaster, ModelConfig
+from causal_predict_ros.model.checkpoint import ModelLoadError
+
+
+def _scene(n, seed=0):
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(-4, 4, (n, 1, 2))
+    vel = rng.normal(0, 0.4, (n, 1, 2))
+    return start + vel * np.arange(8)[None, :, None]
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory):
+    torch.manual_seed(0)
+    model = Forecaster(ModelConfig())
+    # Untrained weights are tiny; scale them up so that agents really interact in these tests.
+    with torch.no_grad():
+        for p in model.parameters():
+            p.mul_(3.0)
+    path = tmp_path_factory.mktemp("m") / "model.pt"
+    checkpoint.save(path, model, {"note": "test"})
+    return path
+
+
+@pytest.fixture(scope="module")
+def predictor(model_file):
+    return Predictor.load(model_file)
+
+
+def test_masking_equals_deleting(predictor):
+    h = _scene(7)
+    h[2, :3] = np.nan                     # a partial history
+    h[5, :] = np.nan                      # an agent with no observation at all
+    h[5, 6:] = [[1.0, 1.0], [1.2, 1.1]]
+    out = predictor.predict(h)
+    for j in range(7):
+        rest = [k for k in range(7) if k != j]
+        alone = predictor.predict(h[rest], effects=False).forecasts
+        full = predictor.predict(h).forecasts
+        gap = np.linalg.norm(full[rest] - alone, axis=-1).mean(-1)
+        # effects[:, j] is exactly the displacement that deleting j causes
+        assert np.allclose(out.effects[rest, j], gap, atol=1e-4)
+    assert np.nanmax(out.effects) > 1e-3, "agents should influence each other"
+
+
+def test_network_masking_equals_deleting_to_1e4_m():
+    torch.manual_seed(1)
+    model = Forecaster(ModelConfig()).eval()
+    hist = torch.cumsum(torch.randn(2, 6, 8, 2) * 0.3, 2)
+    valid = torch.ones(2, 6, 8, dtype=torch.bool)
+    valid[1, 3, :4] = False
+    keep = torch.ones(2, 7, 6, dtype=torch.bool)
+    keep[:, torch.arange(1, 7), torch.arange(6)] = False
+    with torch.no_grad():
+        masked = model(hist, valid, keep)["mu"]
+        for j in range(6):
+            rest = [k for k in range(6) if k != j]
+            deleted = model(hist[:, rest], valid[:, rest])["mu"][:, 0]
+            assert (masked[:, j + 1, rest] - deleted).abs().max() < 1e-4
+
+
+def test_forecasts_follow_rigid_motions_of_the_scene(predictor):
+    h = _scene(5, seed=3)
+    a = np.deg2rad(37)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    moved = h @ rot.T + [100.0, -50.0]
+    base, other = predictor.predict(h), predictor.predict(moved)
+    assert np.allclose(base.forecasts @ rot.T + [100.0, -50.0], other.forecasts, atol=2e-3)
+    assert np.allclose(base.effects, other.effects, atol=2e-3, equal_nan=True)
+
+
+def test_predict_api_shapes_and_nan_handling(predictor):
+    h = _scene(4)
+    h[3, -1] = np.nan                          # no last observation: no forecast
+    before = h.copy()
+    out = predictor.predict(h)
+    assert np.array_equal(h, before, equal_nan=True), "input mutated"
+    assert out.forecasts.shape == (4, 12, 2) and out.effects.shape == (4, 4)
+    assert np.isfinite(out.forecasts[:3]).all() and np.isnan(out.forecasts[3]).all()
+    assert np.isnan(np.diag(out.effects)).all()
+    assert np.isnan(out.effects[3]).all() and np.isfinite(out.effects[:3, 3]).all()
+    assert predictor.predict(h, effects=False).effects is None
+
+
+def test_one_and_zero_agents(predictor):
+    one = predictor.predict(_scene(1))
+    assert one.forecasts.shape == (1, 12, 2) and np.isfinite(one.forecasts).all()
+    assert one.effects.shape == (1, 1) and np.isnan(one.effects[0, 0])
+    none = predictor.predict(np.zeros((0, 8, 2)))
+    assert none.forecasts.shape == (0, 12, 2) and none.effects.shape == (0, 0)
+
+
+@pytest.mark.parametrize("bad, message", [(np.zeros((3, 7, 2)), "shape"), (np.zeros((3, 8)), "shape"),
+                                          (np.full((2, 8, 2), np.inf), "inf")])
+def test_bad_history_raises_value_error(predictor, bad, message):
+    with pytest.raises(ValueError, match=message):
+        predictor.predict(bad)
+
+
+def test_load_errors_are_one_exception_type(tmp_path, model_file):
+    with pytest.raises(ModelLoadError, match="no such"):
+        Predictor.load(tmp_path / "missing.pt")
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(model_file.read_bytes()[:1000])
+    with pytest.raises(ModelLoadError):
+        Predictor.load(corrupt)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(3)}, other)
+    with pytest.raises(ModelLoadError, match="not a causal_predict_ros model"):
+        Predictor.load(other)
+    blob = torch.load(model_file, weights_only=True)
+    blob["config"]["d_model"] = 32
+    wrong = tmp_path / "wrong.pt"
+    torch.save(blob, wrong)
+    with pytest.raises(ModelLoadError, match="incompatible"):
+        Predictor.load(wrong)
+    blob["format_version"] = 99
+    torch.save(blob, wrong)
+    with pytest.raises(ModelLoadError, match="version"):
+        Predictor.load(wrong)
+
+
+class _Exploit:
+    def __reduce__(self):
+        return (open, ("/tmp/causal_predict_pwned", "w"))
+
+
+def test_loading_never_runs_code(tmp_path):
+    evil = tmp_path / "evil.pt"
+    torch.save({"format": checkpoint.FORMAT, "payload": _Exploit()}, evil)
+    import os
+    if os.path.exists("/tmp/causal_predict_pwned"):
+        os.remove("/tmp/causal_predict_pwned")
+    with pytest.raises(ModelLoadError):
+        Predictor.load(evil)
+    assert not os.path.exists("/tmp/causal_predict_pwned")
+
+
+def test_shipped_model_names_resolve(tmp_path, monkeypatch, model_file):
+    from causal_predict_ros.model import predictor as module
+    (tmp_path / "mine.pt").write_bytes(model_file.read_bytes())
+    monkeypatch.setattr(module, "MODELS_DIR", tmp_path)
+    assert module.resolve_model("mine") == tmp_path / "mine.pt"
+    assert module.resolve_model("mine.pt") == tmp_path / "mine.pt"
+    assert Predictor.load("mine").metadata == {"note": "test"}

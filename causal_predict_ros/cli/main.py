@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import demo, sim
+from . import demo, sim, train
 
 
 class UsageError(ValueError):
@@ -17,6 +17,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Crowd simulation with counterfactual causal labels, causal forecasting and ROS 2 tools.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     sim.add_parser(sub)
+    train.add_parsers(sub)
     demo.add_parser(sub)
     return parser
 

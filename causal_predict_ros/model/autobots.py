@@ -94,7 +94,7 @@ class SocialAttention(nn.Module):
         bias, geo_val = geo[..., 0].permute(0, 1, 4, 2, 3), geo[..., 1:]      # (B,T,h,N,N), (B,T,N,N,h,g)
         scores = torch.einsum("bvithd,bvjthd->bvthij", q, k) / dh ** 0.5 + bias[:, None]
         scores = scores.masked_fill(~allowed[:, :, :, None], float("-inf"))
-        attn = self.drop(torch.softmax(scores, dim=-1))
+        attn = torch.softmax(scores, dim=-1)
         out_v = torch.einsum("bvthij,bvjthd->bvithd", attn, v).reshape(B, V, N, T, d)
         out_g = torch.einsum("bvthij,btijhg->bvithg", attn, geo_val).reshape(B, V, N, T, h * g)
         x = x + self.drop(self.out(torch.cat([out_v, out_g], -1)))

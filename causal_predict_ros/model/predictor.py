@@ -50,26 +50,43 @@ class Predictor:
             raise ValueError("history contains inf values")
         return h
 
+    def _forward(self, h: np.ndarray, keep: np.ndarray) -> np.ndarray:
+        """World forecasts (B, V, N, 12, 2) of histories h (B, N, 8, 2) (NaN = unobserved) under the
+        variants keep (B, V, N)."""
+        valid = np.isfinite(h).all(-1)
+        # Work in float32 about each scene's first valid point: the model is translation invariant
+        # (every agent in its own frame); this only keeps float32 precise far from the origin.
+        first = np.argmax(valid.reshape(len(h), -1), axis=1)
+        anchor = np.nan_to_num(h.reshape(len(h), -1, 2)[np.arange(len(h)), first])[:, None, None]
+        hist = torch.from_numpy(np.nan_to_num(h - anchor).astype(np.float32))
+        with torch.inference_mode():
+            mu = self.model(hist, torch.from_numpy(valid), torch.from_numpy(keep))["mu"].double().numpy()
+        return mu + anchor[:, None]
+
+    def forecast(self, histories) -> np.ndarray:
+        """Forecasts of a batch of scenes: (B, N, 8, 2) -> (B, N, 12, 2), NaN without a last observation."""
+        h = np.asarray(histories, dtype=np.float64)
+        if h.ndim != 4 or h.shape[2:] != (OBS, 2):
+            raise ValueError(f"histories must have shape (B, N, {OBS}, 2), got {h.shape}")
+        if len(h) == 0 or h.shape[1] == 0:
+            return np.full(h.shape[:2] + (PRED, 2), np.nan)
+        valid = np.isfinite(h).all(-1)
+        mu = self._forward(h, valid.any(-1)[:, None])[:, 0]
+        return np.where(valid[:, :, -1, None, None], mu, np.nan)
+
     def predict(self, history, effects: bool = True) -> Prediction:
         h = self.check_history(history)
         N = h.shape[0]
         if N == 0:
             return Prediction(np.zeros((0, PRED, 2)), np.zeros((0, 0)) if effects else None)
         valid = np.isfinite(h).all(-1)
-        # Work in float32 about the scene's first valid point; the model itself is translation
-        # invariant (every agent in its own frame), this only keeps float32 precise far from the origin.
-        anchor = h[valid][0] if valid.any() else np.zeros(2)
-        hist = torch.from_numpy(np.nan_to_num(h - anchor).astype(np.float32))[None]
-        vmask = torch.from_numpy(valid)[None]
         seen = valid.any(-1)
         if effects:
             keep = np.tile(seen, (N + 1, 1))
             keep[np.arange(1, N + 1), np.arange(N)] = False
         else:
             keep = seen[None]
-        with torch.inference_mode():
-            mu = self.model(hist, vmask, torch.from_numpy(keep)[None])["mu"][0].double().numpy()
-        mu = mu + anchor
+        mu = self._forward(h[None], keep[None])[0]
         has_forecast = valid[:, -1]
         forecasts = np.where(has_forecast[:, None, None], mu[0], np.nan)
         out_effects = None

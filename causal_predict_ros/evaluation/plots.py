@@ -1,0 +1,73 @@
+"""Evaluation plots: estimated against true effects, ACE by effect quantile, forecasts on scenes."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..files import atomic_path
+from ..sim.params import DIRECT_CAUSAL, INDIRECT_CAUSAL
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format="png")
+    return path
+
+
+def effect_scatter(pairs: dict, path: Path, title: str = "") -> Path:
+    """Estimated against true effect for direct and indirect causal agents, with regression slopes."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(8, 4), sharex=True, sharey=True)
+    true, est, cat = pairs["true"], pairs["estimated"], pairs["category"]
+    top = float(np.percentile(np.concatenate([true, est]), 99.5)) if len(true) else 1.0
+    for ax, code, name in ((axes[0], DIRECT_CAUSAL, "direct causal"), (axes[1], INDIRECT_CAUSAL, "indirect causal")):
+        m = cat == code
+        ax.scatter(true[m], est[m], s=3, alpha=0.3)
+        ax.plot([0, top], [0, top], "k--", lw=1, label="estimated = true")
+        if m.sum() > 2:
+            slope, icpt = np.polyfit(true[m], est[m], 1)
+            xs = np.array([0, top])
+            ax.plot(xs, slope * xs + icpt, "r-", lw=1.5, label=f"fit: slope {slope:.2f}")
+        ax.set_title(f"{name} ({int(m.sum())} agents)", fontsize=9)
+        ax.set_xlabel("true effect (m)")
+        ax.set_xlim(0, top)
+        ax.set_ylim(0, top)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("estimated effect (m)")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def ace_by_quantile(results: dict, path: Path, title: str = "") -> Path:
+    """results: {method: [runs' ace_by_quantile lists]}: mean and spread over runs per quantile."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for k, (method, runs) in enumerate(results.items()):
+        vals = np.array([[q["ace"] for q in run] for run in runs], dtype=float)
+        x = np.arange(vals.shape[1]) + (k - len(results) / 2) * 0.15
+        ax.errorbar(x, vals.mean(0), yerr=vals.std(0) if len(vals) > 1 else None, fmt="o-", capsize=3,
+                    label=method, ms=4)
+    edges = results[next(iter(results))][0]
+    ax.set_xticks(range(len(edges)))
+    ax.set_xticklabels([f"{q['effect_from']:.2f}-{q['effect_to']:.2f}" for q in edges], fontsize=7)
+    ax.set_xlabel("true effect quantile (m)")
+    ax.set_ylabel("ACE (m)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out

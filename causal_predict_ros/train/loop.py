@@ -1,0 +1,202 @@
+"""``causal-predict train``: one training run, resumable, optionally under torchrun (DDP over gloo).
+
+The run folder holds ``config.json``, ``metrics.csv`` (one row per epoch), ``last.pt`` (model,
+optimiser, epoch: what ``--resume`` continues from) and ``best.pt`` (the model with the best
+validation metric, with its metadata: what the shipped models are copied from).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..evaluation.metrics import evaluate
+from ..files import write_json
+from ..model import checkpoint
+from ..model.autobots import Forecaster
+from ..model.predictor import Predictor
+from . import losses
+from .config import TrainConfig
+from .data import EGO, SceneSet, batches, counterfactual_batch, load_scenes, to_tensors
+
+METRIC_FIELDS = ["epoch", "loss", "pred_loss", "reg_loss", "train_ade", "val_ade", "val_fde", "val_ace",
+                 "val_ace_nc", "val_ace_dc", "val_ace_ic", "scenes_per_s", "epoch_s", "lr"]
+
+
+def _distributed():
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return 0, 1
+    import torch.distributed as dist
+    os.environ.setdefault("GLOO_SOCKET_IFNAME", "lo")
+    if not dist.is_initialized():
+        dist.init_process_group("gloo")
+    return dist.get_rank(), dist.get_world_size()
+
+
+def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, rng, generator):
+    """The contrastive or ranking loss over the ego's embeddings in factual and counterfactual scenes."""
+    rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
+    if rows.size == 0:
+        return memory.sum() * 0.0
+    past, valid = to_tensors(scenes.cf[idx[rows], agents, :, :8].astype(np.float32))
+    cf_memory = model.encode(past, valid)[0][:, 0, EGO]                      # (M, T, d)
+    anchor = model.embedding(memory[:, 0, EGO])                               # (B, p)
+    cf_emb = model.embedding(cf_memory)                                       # (M, p)
+    B, K = len(idx), int(np.bincount(rows, minlength=len(idx)).max())
+    slot = np.concatenate([np.arange(c) for c in np.bincount(rows, minlength=len(idx))])
+    packed = torch.zeros(B, K, cf_emb.shape[-1])
+    packed[rows, slot] = cf_emb
+    eff = torch.zeros(B, K)
+    eff[rows, slot] = torch.from_numpy(scenes.effects[idx[rows], EGO, agents].astype(np.float32))
+    valid_k = torch.zeros(B, K, dtype=torch.bool)
+    valid_k[rows, slot] = True
+    if cfg.method == "contrastive":
+        return losses.contrastive_loss(anchor, packed, eff, valid_k, cfg.temperature, generator)
+    return losses.ranking_loss(anchor, packed, eff, valid_k, cfg.margin, cfg.pair_min_gap, cfg.pair_max_gap)
+
+
+def _augment_batch(scenes: SceneSet, idx, rng):
+    """Per scene, one counterfactual scene without a non-causal neighbour of the ego (if it has one)."""
+    rows, agents = [], []
+    for r, s in enumerate(idx):
+        nc = np.flatnonzero(scenes.present[s] & (scenes.effects[s, EGO] <= 0.02))
+        nc = nc[nc != EGO]
+        if nc.size:
+            rows.append(r)
+            agents.append(int(rng.choice(nc)))
+    return np.array(rows, dtype=np.int64), np.array(agents, dtype=np.int64)
+
+
+class TrainingObjective(torch.nn.Module):
+    """The whole loss of one batch as a module, so that DistributedDataParallel sees every forward."""
+
+    def __init__(self, model: Forecaster, cfg: TrainConfig):
+        super().__init__()
+        self.model, self.cfg = model, cfg
+
+    def forward(self, scenes: SceneSet, idx, rng, generator):
+        model, cfg = self.model, self.cfg
+        past, valid = to_tensors(scenes.past[idx])
+        future = torch.from_numpy(scenes.future[idx])
+        target = torch.from_numpy(scenes.present[idx] & np.isfinite(scenes.future[idx]).all((-1, -2)))
+        out = model(past, valid)
+        pred, stats = losses.prediction_loss(out, future, target, cfg.ade_fde_weight)
+        reg = pred * 0.0
+        if cfg.method == "augment":
+            rows, agents = _augment_batch(scenes, idx, rng)
+            if rows.size:
+                cf = scenes.cf[idx[rows], agents].astype(np.float32)               # (M, N, 20, 2)
+                cf_past, cf_valid = to_tensors(cf[:, :, :8])
+                cf_target = torch.from_numpy(np.isfinite(cf[:, :, 8:]).all((-1, -2)))
+                aug, _ = losses.prediction_loss(model(cf_past, cf_valid), torch.from_numpy(cf[:, :, 8:]), cf_target,
+                                                cfg.ade_fde_weight)
+                pred = (pred + aug) / 2
+        elif cfg.method in ("contrastive", "ranking"):
+            reg = _regulariser(model, cfg, scenes, idx, out["memory"], rng, generator)
+        return pred + cfg.regulariser_weight * reg, pred, reg, stats
+
+
+def _open_log(path: Path, resume: bool):
+    fresh = not (resume and path.exists())
+    f = open(path, "w" if fresh else "a", newline="")
+    writer = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
+    if fresh:
+        writer.writeheader()
+    return f, writer
+
+
+def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True) -> dict:
+    """Train; returns the best validation metrics (on rank 0)."""
+    rank, world = _distributed()
+    torch.set_num_threads(cfg.threads)
+    out = Path(out)
+    torch.manual_seed(cfg.seed)
+    train = load_scenes(Path(cfg.train_data))
+    if cfg.max_train_scenes:
+        keep = np.arange(min(cfg.max_train_scenes, len(train)))
+        train = SceneSet(train.past[keep], train.future[keep], train.present[keep], train.cf[keep],
+                         train.effects[keep], train.category[keep], train.removal)
+    val = load_scenes(Path(cfg.val_data))
+    model = Forecaster(cfg.model)
+    if cfg.init:
+        init_model, _ = checkpoint.load(Path(cfg.init))
+        if init_model.cfg != cfg.model:
+            raise ValueError(f"init checkpoint {cfg.init} has a different model config than this run")
+        model.load_state_dict(init_model.state_dict())
+    optimiser = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    start_epoch, best = 0, {"value": float("inf")}
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    last = out / "last.pt"
+    if resume and last.exists():
+        blob = checkpoint.read(last)
+        model.load_state_dict(blob["state_dict"])
+        optimiser.load_state_dict(blob["extra"]["optimiser"])
+        start_epoch, best = int(blob["extra"]["epoch"]), dict(blob["extra"]["best"])
+    elif rank == 0:
+        write_json(out / "config.json", cfg.to_dict())
+    objective = TrainingObjective(model, cfg)
+    if world > 1:
+        objective = torch.nn.parallel.DistributedDataParallel(objective, find_unused_parameters=True)
+    log_file, log = _open_log(out / "metrics.csv", resume) if rank == 0 else (None, None)
+    generator = torch.Generator().manual_seed(cfg.seed + rank)
+    from tqdm import tqdm
+    try:
+        for epoch in range(start_epoch, cfg.epochs):
+            rng = np.random.default_rng([cfg.seed, epoch])
+            model.train()
+            chunks = batches(len(train), cfg.batch_size, rng, rank, world)
+            sums = np.zeros(4)
+            t0 = time.time()
+            bar = tqdm(chunks, desc=f"{cfg.method} epoch {epoch + 1}/{cfg.epochs}", disable=not progress or rank)
+            for idx in bar:
+                loss, pred, reg, stats = objective(train, idx, np.random.default_rng([cfg.seed, epoch, int(idx[0])]),
+                                                   generator)
+                optimiser.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+                optimiser.step()
+                sums += [float(loss), float(pred), float(reg), stats["ade"]]
+                bar.set_postfix(loss=f"{float(loss):.3f}", ade=f"{stats['ade']:.3f}")
+            epoch_s = time.time() - t0
+            if rank != 0:
+                continue
+            model.eval()
+            metrics = evaluate(Predictor(model), val, max_scenes=cfg.val_scenes, seed=0)
+            model.train()
+            n = max(len(chunks), 1)
+            row = {"epoch": epoch + 1, "loss": sums[0] / n, "pred_loss": sums[1] / n, "reg_loss": sums[2] / n,
+                   "train_ade": sums[3] / n, "val_ade": metrics["ade"], "val_fde": metrics["fde"],
+                   "val_ace": metrics["ace"], "val_ace_nc": metrics["ace_nc"], "val_ace_dc": metrics["ace_dc"],
+                   "val_ace_ic": metrics["ace_ic"], "scenes_per_s": len(chunks) * cfg.batch_size * world / epoch_s,
+                   "epoch_s": epoch_s, "lr": cfg.lr}
+            log.writerow(row)
+            log_file.flush()
+            value = metrics[cfg.select_on]
+            meta = {"method": cfg.method, "epoch": epoch + 1, "train_data": cfg.train_data, "val_data": cfg.val_data,
+                    "train_removal": train.removal, "val_metrics": {k: v for k, v in metrics.items()
+                                                                    if not k.startswith("_")},
+                    "config": cfg.to_dict(), "command": " ".join(["causal-predict"] + sys.argv[1:])}
+            if value < best["value"]:
+                best = {"value": value, "epoch": epoch + 1}
+                checkpoint.save(out / "best.pt", model, meta)
+            checkpoint.save(last, model, meta, extra={"optimiser": optimiser.state_dict(), "epoch": epoch + 1,
+                                                      "best": best})
+            print(f"epoch {epoch + 1}: val ADE {metrics['ade']:.3f} FDE {metrics['fde']:.3f} "
+                  f"ACE {metrics['ace']:.4f} ({epoch_s:.0f} s)", flush=True)
+    finally:
+        if log_file:
+            log_file.close()
+        if world > 1:
+            import torch.distributed as dist
+            dist.destroy_process_group()
+    if rank == 0:
+        write_json(out / "best.json", best)
+    return best

@@ -1,0 +1,65 @@
+"""Prediction loss and the paper's causal regularisers (REFERENCE.md: "Model and regularisers")."""
+from __future__ import annotations
+
+import torch
+
+from ..sim.params import CAUSAL_MIN, NON_CAUSAL_MAX
+
+
+def prediction_loss(out: dict, future: torch.Tensor, target_mask: torch.Tensor, ade_fde_weight: float = 100.0):
+    """Laplace NLL + weight x (ADE + FDE), averaged over target agents.
+
+    out: the model's output for one variant per scene (mu (B, 1, N, 12, 2) world, mu_local, scale,
+    origin, rot); future (B, N, 12, 2) world; target_mask (B, N) which agents have a full future.
+    """
+    from ..model import frames
+    target_local = frames.to_local(torch.nan_to_num(future), out["origin"], out["rot"])
+    mu, scale = out["mu_local"][:, 0], out["scale"][:, 0]
+    nll = ((target_local - mu).abs() / scale + torch.log(2 * scale)).sum(-1).mean(-1)     # (B, N)
+    dist = (out["mu"][:, 0] - torch.nan_to_num(future)).norm(dim=-1)                       # (B, N, 12)
+    per_agent = nll + ade_fde_weight * (dist.mean(-1) + dist[..., -1])
+    w = target_mask.float()
+    count = w.sum().clamp(min=1.0)
+    with torch.no_grad():
+        stats = {"ade": float((dist.mean(-1) * w).sum() / count), "fde": float((dist[..., -1] * w).sum() / count)}
+    return (per_agent * w).sum() / count, stats
+
+
+def cosine_distance(anchor: torch.Tensor, other: torch.Tensor) -> torch.Tensor:
+    """1 - cosine similarity of L2-normalised embeddings."""
+    return 1.0 - (anchor * other).sum(-1)
+
+
+def contrastive_loss(anchor, cf, effects, valid, temperature: float = 0.2, generator=None):
+    """InfoNCE per scene: the factual embedding close to one non-causal counterfactual (E <= 0.02),
+    far from every causal one (E >= 0.1). Scenes lacking either contribute exactly zero.
+
+    anchor (B, p); cf (B, K, p); effects, valid (B, K).
+    """
+    sim = (anchor[:, None] * cf).sum(-1) / temperature                  # (B, K)
+    positive = valid & (effects <= NON_CAUSAL_MAX)
+    negative = valid & (effects >= CAUSAL_MIN)
+    usable = positive.any(1) & negative.any(1)
+    if not usable.any():
+        return anchor.sum() * 0.0
+    # One positive per scene, drawn uniformly among the non-causal counterfactuals.
+    noise = torch.rand(positive.shape, generator=generator, device=anchor.device)
+    pick = torch.where(positive, noise, torch.full_like(noise, -1.0)).argmax(1)
+    pos_sim = sim.gather(1, pick[:, None]).squeeze(1)
+    neg = torch.where(negative, sim, torch.full_like(sim, float("-inf")))
+    logits = torch.cat([pos_sim[:, None], neg], 1)
+    per_scene = torch.logsumexp(logits, 1) - pos_sim
+    return torch.where(usable, per_scene, torch.zeros_like(per_scene)).mean()
+
+
+def ranking_loss(anchor, cf, effects, valid, margin: float = 0.001, min_gap: float = 0.2, max_gap: float = 0.5):
+    """Margin ranking per scene over pairs with E_i < E_j (gap within [min_gap, max_gap]):
+    max(0, d_i - d_j + margin), so a larger effect must give a larger embedding distance.
+    Scenes without such a pair contribute exactly zero."""
+    d = cosine_distance(anchor[:, None], cf)                                # (B, K)
+    gap = effects[:, None, :] - effects[:, :, None]                         # [b, i, j] = E_j - E_i
+    pair = valid[:, :, None] & valid[:, None, :] & (gap >= min_gap) & (gap <= max_gap)
+    hinge = torch.relu(d[:, :, None] - d[:, None, :] + margin)             # d_i - d_j + m
+    count = pair.sum((1, 2))
+    per_scene = (hinge * pair).sum((1, 2)) / count.clamp(min=1)
+    return torch.where(count > 0, per_scene, torch.zeros_like(per_scene)).mean()

@@ -1,0 +1,59 @@
+"""The regularisers' edge cases: the ranking sign, and scenes without pairs contributing exactly zero."""
+import torch
+
+from causal_predict_ros.train.losses import contrastive_loss, cosine_distance, ranking_loss
+
+
+def _unit(v):
+    return torch.nn.functional.normalize(torch.tensor(v, dtype=torch.float32), dim=-1)
+
+
+def test_ranking_penalises_a_larger_effect_with_a_smaller_distance():
+    anchor = _unit([[1.0, 0.0]])
+    near, far = _unit([0.99, 0.14]), _unit([0.0, 1.0])
+    effects = torch.tensor([[0.1, 0.4]])
+    valid = torch.ones(1, 2, dtype=torch.bool)
+    right = ranking_loss(anchor, torch.stack([near, far])[None], effects, valid)   # bigger effect, farther
+    wrong = ranking_loss(anchor, torch.stack([far, near])[None], effects, valid)   # bigger effect, nearer
+    assert right == 0.0
+    assert wrong > 0.5
+    d = cosine_distance(anchor, torch.stack([far, near])[None])[0]
+    assert torch.isclose(wrong, d[0] - d[1] + 0.001)
+
+
+def test_ranking_pairs_respect_the_effect_gap():
+    anchor = _unit([[1.0, 0.0]])
+    cf = torch.stack([_unit([0.0, 1.0]), _unit([1.0, 0.01])])[None]
+    valid = torch.ones(1, 2, dtype=torch.bool)
+    assert ranking_loss(anchor, cf, torch.tensor([[0.1, 0.2]]), valid) == 0.0      # gap 0.1 < 0.2: no pair
+    assert ranking_loss(anchor, cf, torch.tensor([[0.1, 0.7]]), valid) == 0.0      # gap 0.6 > 0.5: no pair
+    assert ranking_loss(anchor, cf, torch.tensor([[0.1, 0.4]]), valid) > 0.0
+
+
+def test_scenes_without_pairs_contribute_exactly_zero_with_gradient():
+    anchor = _unit([[1.0, 0.0], [0.0, 1.0]]).requires_grad_()
+    cf = torch.stack([_unit([[0.0, 1.0], [1.0, 0.0]]), _unit([[1.0, 0.0], [0.0, 1.0]])], 1).requires_grad_()
+    effects = torch.tensor([[0.1, 0.4], [0.1, 0.11]])       # scene 1 has no pair
+    valid = torch.ones(2, 2, dtype=torch.bool)
+    both = ranking_loss(anchor, cf, effects, valid)
+    alone = ranking_loss(anchor[:1], cf[:1], effects[:1], valid[:1])
+    assert torch.isclose(both, alone / 2)                   # scene 1 adds exactly zero to the mean
+    none = ranking_loss(anchor[1:], cf[1:], effects[1:], valid[1:])
+    assert none.item() == 0.0 and torch.isfinite(none)
+    none.backward()
+    assert torch.isfinite(anchor.grad).all()
+    assert ranking_loss(anchor, cf, effects, torch.zeros(2, 2, dtype=torch.bool)).item() == 0.0
+
+
+def test_contrastive_prefers_non_causal_close_and_causal_far():
+    anchor = _unit([[1.0, 0.0]])
+    close, away = _unit([1.0, 0.05]), _unit([-1.0, 0.1])
+    valid = torch.ones(1, 2, dtype=torch.bool)
+    effects = torch.tensor([[0.0, 0.5]])                    # first non-causal, second causal
+    good = contrastive_loss(anchor, torch.stack([close, away])[None], effects, valid)
+    bad = contrastive_loss(anchor, torch.stack([away, close])[None], effects, valid)
+    assert good < bad
+    ambiguous_only = torch.tensor([[0.05, 0.06]])
+    assert contrastive_loss(anchor, torch.stack([close, away])[None], ambiguous_only, valid).item() == 0.0
+    no_causal = torch.tensor([[0.0, 0.01]])
+    assert contrastive_loss(anchor, torch.stack([close, away])[None], no_causal, valid).item() == 0.0

@@ -3,11 +3,12 @@ method: ranking
 train_data: data/open_area_train
 val_data: data/open_area_val
 init: runs/baseline/best.pt
-epochs: 3
+epochs: 2
+max_train_scenes: 3000   # CPU recipe: a 3k-scene slice of the 20k training set per fine-tuning run
 batch_size: 16
 lr: 2.34e-5
 regulariser_weight: 1000
 margin: 0.001
-cf_per_scene: 8
+cf_per_scene: 4          # counterfactuals per scene (always one non-causal and one causal where present)
 seed: 0
 threads: 1

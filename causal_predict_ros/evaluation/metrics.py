@@ -11,7 +11,7 @@ import numpy as np
 from ..sim.params import DIRECT_CAUSAL, INDIRECT_CAUSAL, NON_CAUSAL
 from ..train.data import EGO, SceneSet
 
-QUANTILES = 5
+QUANTILES = 4
 
 
 def displacement(forecast: np.ndarray, future: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

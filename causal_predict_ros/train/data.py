@@ -66,14 +66,20 @@ def batches(n: int, batch_size: int, rng: np.random.Generator | None, rank: int 
 def counterfactual_batch(scenes: SceneSet, idx: np.ndarray, per_scene: int, rng: np.random.Generator):
     """Up to ``per_scene`` counterfactuals of the ego per scene: (scene row, removed agent) arrays.
 
-    Chosen at random among the ego's present neighbours (all of them when per_scene <= 0).
+    Sampled among the ego's present neighbours (all of them when per_scene <= 0), always including
+    one non-causal and one causal neighbour where the scene has them, so that a small sample still
+    gives the contrastive loss its positive and its negatives.
     """
+    from ..sim.params import CAUSAL_MIN, NON_CAUSAL_MAX
     rows, agents = [], []
     for r, s in enumerate(idx):
         others = np.flatnonzero(scenes.present[s])
         others = others[others != EGO]
         if 0 < per_scene < len(others):
-            others = rng.choice(others, per_scene, replace=False)
+            eff = scenes.effects[s, EGO, others]
+            first = [rng.choice(others[m]) for m in (eff <= NON_CAUSAL_MAX, eff >= CAUSAL_MIN) if m.any()]
+            rest = rng.permutation(np.setdiff1d(others, first))[:per_scene - len(first)]
+            others = np.concatenate([np.array(first, dtype=np.int64), rest])
         rows.extend([r] * len(others))
         agents.extend(others.tolist())
     return np.array(rows, dtype=np.int64), np.array(agents, dtype=np.int64)

@@ -163,7 +163,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
                 optimiser.step()
-                sums += [float(loss), float(pred), float(reg), stats["ade"]]
+                sums += [loss.item(), pred.item(), reg.item(), stats["ade"]]
                 bar.set_postfix(loss=f"{float(loss):.3f}", ade=f"{stats['ade']:.3f}")
             epoch_s = time.time() - t0
             if rank != 0:

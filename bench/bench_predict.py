@@ -1,0 +1,84 @@
+"""Latency of ``Predictor.predict`` with the full effect matrix, against the naive loop.
+
+The naive loop runs one forward pass for the factual scene and one per removed agent (the agent's
+history deleted from the input), which is what the effect definition literally asks for. Both run in
+the same process, with torch's intra-op thread count set explicitly (default 2, the robot's budget).
+
+    .venv/bin/python bench/bench_predict.py --model models/synthetic_ranking.pt [--threads 2]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from bench_labels import machine
+from causal_predict_ros import Predictor
+
+
+def crowd(n: int, rng) -> np.ndarray:
+    """n walkers at about 0.15 people per square metre, 8 steps of 0.4 s at 1-1.4 m/s."""
+    side = np.sqrt(n / 0.15)
+    start = rng.uniform(-side / 2, side / 2, (n, 2))
+    heading = rng.uniform(0, 2 * np.pi, n)
+    speed = rng.uniform(1.0, 1.4, n)
+    vel = np.stack([np.cos(heading), np.sin(heading)], -1) * speed[:, None] * 0.4
+    return start[:, None] + vel[:, None] * np.arange(-7, 1)[None, :, None]
+
+
+def naive(predictor: Predictor, h: np.ndarray) -> np.ndarray:
+    base = predictor.predict(h, effects=False).forecasts
+    n = len(h)
+    eff = np.full((n, n), np.nan)
+    for j in range(n):
+        rest = np.r_[0:j, j + 1:n]
+        f = predictor.predict(h[rest], effects=False).forecasts
+        eff[rest, j] = np.linalg.norm(f - base[rest], axis=-1).mean(-1)
+    return eff
+
+
+def timed(fn, repeats: int) -> np.ndarray:
+    fn()
+    out = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return np.array(out) * 1000
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="models/synthetic_ranking.pt")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--out", type=Path, default=Path("docs/benchmarks/predict.json"))
+    args = ap.parse_args()
+    predictor = Predictor.load(args.model, threads=args.threads)
+    rng = np.random.default_rng(0)
+    rows = []
+    for n in (10, 30, 60):
+        h = crowd(n, rng)
+        batched = timed(lambda: predictor.predict(h), args.repeats)
+        loop = timed(lambda: naive(predictor, h), max(3, args.repeats // 5))
+        forecasts_only = timed(lambda: predictor.predict(h, effects=False), args.repeats)
+        check = np.nanmax(np.abs(predictor.predict(h).effects - naive(predictor, h)))
+        rows.append({"agents": n, "effects_median_ms": float(np.median(batched)),
+                     "effects_p95_ms": float(np.percentile(batched, 95)),
+                     "naive_loop_median_ms": float(np.median(loop)),
+                     "speedup_vs_naive": float(np.median(loop) / np.median(batched)),
+                     "forecasts_only_median_ms": float(np.median(forecasts_only)),
+                     "max_effect_difference_m": float(check)})
+        print(json.dumps(rows[-1]), flush=True)
+    result = {"model": args.model, "torch_threads": args.threads, "torch": torch.__version__,
+              "machine": machine(), "results": rows}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

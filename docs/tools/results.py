@@ -1,0 +1,103 @@
+"""Evaluate trained runs on the test sets and write docs/results/*.json, plots and docs/results_table.md.
+
+    .venv/bin/python docs/tools/results.py --runs runs/baseline runs/ranking_s0 ... [--max-scenes 1000]
+
+Each run folder's config.json names its method; runs of one method (different seeds) are averaged,
+with their standard deviation. Evaluations already written are reused, so the script resumes.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from causal_predict_ros.evaluation.metrics import evaluate
+from causal_predict_ros.evaluation.plots import ace_by_quantile, effect_scatter
+from causal_predict_ros.files import write_json
+from causal_predict_ros.model.predictor import Predictor
+from causal_predict_ros.train.data import load_scenes
+
+DOCS = Path(__file__).resolve().parents[1]
+TESTS = {"open_area": "data/open_area_test", "density": "data/density_test",
+         "narrow_street": "data/narrow_street_test", "open_area_present": "data/open_area_test_present"}
+PAPER_AUTOBOTS = {"ade": 0.255, "fde": 0.497, "ace_nc": 0.045, "ace_dc": 0.595, "ace_ic": 0.616}
+
+
+def run_label(run: Path) -> tuple[str, str]:
+    cfg = json.loads((run / "config.json").read_text())
+    removal = json.loads((Path(cfg["train_data"]) / "manifest.json").read_text())["removal"]
+    method = cfg["method"] if removal == "start" else f"{cfg['method']} (present)"
+    return method, f"seed {cfg['seed']}"
+
+
+def evaluate_run(run: Path, test: str, max_scenes: int | None, threads: int) -> dict:
+    out = DOCS / "results" / f"{run.name}__{test}.json"
+    if out.exists():
+        return json.loads(out.read_text())
+    predictor = Predictor.load(run / "best.pt", threads=threads)
+    metrics = evaluate(predictor, load_scenes(TESTS[test]), max_scenes=max_scenes)
+    pairs = metrics.pop("_pairs", None)
+    if pairs is not None and test == "open_area":
+        np.savez_compressed(run / f"eval_{test}_pairs.npz", **pairs)
+    metrics.update(run=str(run), test=TESTS[test])
+    write_json(out, metrics)
+    return metrics
+
+
+def fmt(values, digits=3):
+    values = [v for v in values if v is not None]
+    if not values:
+        return "-"
+    if len(values) == 1:
+        return f"{values[0]:.{digits}f}"
+    return f"{np.mean(values):.{digits}f} ± {np.std(values):.{digits}f}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", nargs="+", type=Path, required=True)
+    ap.add_argument("--tests", nargs="+", default=list(TESTS))
+    ap.add_argument("--max-scenes", type=int, default=None)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    (DOCS / "results").mkdir(exist_ok=True)
+    table: dict = {}
+    for run in args.runs:
+        method, _ = run_label(run)
+        for test in args.tests:
+            m = evaluate_run(run, test, args.max_scenes, args.threads)
+            table.setdefault(method, {}).setdefault(test, []).append(m)
+            print(f"{run.name:<24} {test:<18} ADE {m['ade']:.3f} FDE {m['fde']:.3f} ACE {m['ace']}", flush=True)
+
+    lines = ["| method | runs | " + " | ".join(f"{t} ADE / FDE" for t in args.tests) + " |",
+             "|---|---|" + "---|" * len(args.tests)]
+    for method, tests in table.items():
+        cells = [f"{fmt([m['ade'] for m in tests[t]])} / {fmt([m['fde'] for m in tests[t]])}" for t in args.tests]
+        lines.append(f"| {method} | {len(tests[args.tests[0]])} | " + " | ".join(cells) + " |")
+    lines += ["", "| method | test | ACE | ACE-NC | ACE-DC | ACE-IC | slope direct | slope indirect |",
+              "|---|---|---|---|---|---|---|---|"]
+    for method, tests in table.items():
+        for t in args.tests:
+            ms = tests[t]
+            lines.append(f"| {method} | {t} | " + " | ".join(fmt([m[k] for m in ms]) for k in
+                                                           ("ace", "ace_nc", "ace_dc", "ace_ic", "slope_direct",
+                                                            "slope_indirect")) + " |")
+    lines += ["", "Paper, AutoBots baseline (Table 1): " + ", ".join(f"{k.upper()} {v}" for k, v in PAPER_AUTOBOTS.items())]
+    (DOCS / "results_table.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+    if "open_area" in args.tests:
+        ace_by_quantile({method: [m["ace_by_quantile"] for m in tests["open_area"]] for method, tests in table.items()},
+                        DOCS / "results" / "ace_by_quantile.png", "ACE by quantile of the true effect (ID test)")
+        for run in args.runs:
+            pairs_file = run / "eval_open_area_pairs.npz"
+            if pairs_file.exists():
+                with np.load(pairs_file) as z:
+                    effect_scatter(dict(z), DOCS / "results" / f"effects_{run.name}.png",
+                                   f"{run_label(run)[0]} ({run.name}): estimated vs true effect, ID test")
+
+
+if __name__ == "__main__":
+    main()

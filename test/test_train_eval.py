@@ -1,0 +1,99 @@
+"""``causal-predict train`` and ``eval`` end to end on a tiny dataset and model."""
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from causal_predict_ros.sim.dataset import generate
+
+from helpers import run_cli
+
+TINY = '{"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}'
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data")
+    generate("open_area", 24, 4, root / "train", shard_size=12, progress=False)
+    generate("open_area", 8, 5, root / "val", shard_size=8, progress=False)
+    return root
+
+
+def _config(tmp_path, data, method="baseline", **extra):
+    cfg = {"method": method, "train_data": str(data / "train"), "val_data": str(data / "val"), "epochs": 1,
+           "batch_size": 8, "val_scenes": 8, "cf_per_scene": 3, **extra}
+    path = tmp_path / f"{method}.json"
+    path.write_text(json.dumps(cfg))
+    return path
+
+
+def _rows(run):
+    with open(run / "metrics.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("method", ["baseline", "augment", "contrastive", "ranking"])
+def test_train_each_method(tmp_path, data, method):
+    run = tmp_path / "run"
+    r = run_cli("train", "--config", _config(tmp_path, data, method), "--out", run, "--set", f"model={TINY}",
+                "--quiet")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (run / "best.pt").exists() and (run / "last.pt").exists()
+    rows = _rows(run)
+    assert len(rows) == 1 and float(rows[0]["val_ade"]) > 0
+    if method in ("contrastive", "ranking"):
+        assert float(rows[0]["reg_loss"]) >= 0
+
+
+def test_resume_continues_and_eval_reports(tmp_path, data):
+    run = tmp_path / "run"
+    cfg = _config(tmp_path, data)
+    assert run_cli("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--quiet").returncode == 0
+    r = run_cli("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=2", "--resume",
+                "--quiet")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert [row["epoch"] for row in _rows(run)] == ["1", "2"]
+    out = tmp_path / "eval.json"
+    r = run_cli("eval", "--model", run / "best.pt", "--data", data / "val", "--json", out, "--plots", tmp_path / "p")
+    assert r.returncode == 0, r.stderr[-2000:]
+    metrics = json.loads(out.read_text())
+    assert {"ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic"} <= set(metrics)
+    assert metrics["ade"] > 0 and metrics["ace"] >= 0
+    assert (tmp_path / "p" / "effects.png").exists()
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "no such config"), ("method: [", "cannot parse"), ('{"methd": "baseline"}', "unknown setting"),
+    ('{"method": "magic"}', "method must be"), ('{"epochs": 0}', "epochs")])
+def test_bad_config_one_line_error(tmp_path, content, message):
+    cfg = tmp_path / "c.yaml"
+    if content is not None:
+        cfg.write_text(content)
+    r = run_cli("train", "--config", cfg, "--out", tmp_path / "run")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_bad_dataset_one_line_error(tmp_path, data):
+    r = run_cli("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "nope")), "--out", tmp_path / "r")
+    assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "shard_00000.npz").write_text("not a shard")
+    r = run_cli("eval", "--model", "nope.pt", "--data", tmp_path / "junk")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    r = run_cli("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "junk")), "--out", tmp_path / "r")
+    assert r.returncode == 2 and "not a dataset shard" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_torchrun_two_ranks_train_with_ddp(tmp_path, data):
+    run = tmp_path / "ddp"
+    env = dict(os.environ, GLOO_SOCKET_IFNAME="lo", OMP_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2",
+                        "-m", "causal_predict_ros", "train", "--config", str(_config(tmp_path, data, "ranking")),
+                        "--out", str(run), "--set", f"model={TINY}", "--quiet"],
+                       capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert len(_rows(run)) == 1 and (run / "best.pt").exists()

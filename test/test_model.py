@@ -151,3 +151,9 @@ def test_shipped_model_names_resolve(tmp_path, monkeypatch, model_file):
     assert module.resolve_model("mine") == tmp_path / "mine.pt"
     assert module.resolve_model("mine.pt") == tmp_path / "mine.pt"
     assert Predictor.load("mine").metadata == {"note": "test"}
+
+
+def test_forecasting_one_agent_equals_its_row_of_all(predictor):
+    batch = np.stack([_scene(5, seed=s) for s in range(3)])
+    full = predictor.forecast(batch)
+    assert np.allclose(predictor.forecast(batch, agent=2), full[:, 2], atol=1e-5)

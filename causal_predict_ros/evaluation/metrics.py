@@ -36,7 +36,7 @@ def scene_forecasts(predictor, scenes: SceneSet, idx: np.ndarray, with_effects: 
     for i in range(0, len(rows), chunk * 4):
         r, a = rows[i:i + chunk * 4], agents[i:i + chunk * 4]
         cf_past = scenes.cf[idx[r], a, :, :8].astype(np.float32)
-        cf_fc = predictor.forecast(cf_past)[:, EGO]
+        cf_fc = predictor.forecast(cf_past, agent=EGO)
         est[r, a] = np.linalg.norm(cf_fc - factual[r, EGO], axis=-1).mean(-1)
     return factual, est
 

@@ -167,9 +167,15 @@ class Forecaster(nn.Module):
         out = self.head(q).view(B, V, N, PRED, 4)
         return out[..., :2], torch.nn.functional.softplus(out[..., 2:]) + 1e-3
 
-    def forward(self, hist, valid, keep=None):
-        """Forecasts in the world frame: dict(mu, scale (B, V, N, 12, 2), memory, origin, rot)."""
+    def forward(self, hist, valid, keep=None, only: int | None = None):
+        """Forecasts in the world frame: dict(mu, scale (B, V, N, 12, 2), memory, origin, rot).
+
+        ``only``: decode just that agent slot (N = 1 in the outputs), when only its forecast is needed.
+        """
         memory, origin, rot, pad = self.encode(hist, valid, keep)
+        if only is not None:
+            s = slice(only, only + 1)
+            memory, origin, rot, pad = memory[:, :, s], origin[:, s], rot[:, s], pad[:, s]
         mu, scale = self.decode(memory, pad)
         mu_world = frames.to_world(mu, origin[:, None], rot[:, None])
         return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot}

@@ -50,7 +50,7 @@ class Predictor:
             raise ValueError("history contains inf values")
         return h
 
-    def _forward(self, h: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    def _forward(self, h: np.ndarray, keep: np.ndarray, only: int | None = None) -> np.ndarray:
         """World forecasts (B, V, N, 12, 2) of histories h (B, N, 8, 2) (NaN = unobserved) under the
         variants keep (B, V, N)."""
         valid = np.isfinite(h).all(-1)
@@ -60,17 +60,23 @@ class Predictor:
         anchor = np.nan_to_num(h.reshape(len(h), -1, 2)[np.arange(len(h)), first])[:, None, None]
         hist = torch.from_numpy(np.nan_to_num(h - anchor).astype(np.float32))
         with torch.inference_mode():
-            mu = self.model(hist, torch.from_numpy(valid), torch.from_numpy(keep))["mu"].double().numpy()
+            mu = self.model(hist, torch.from_numpy(valid), torch.from_numpy(keep), only)["mu"].double().numpy()
         return mu + anchor[:, None]
 
-    def forecast(self, histories) -> np.ndarray:
-        """Forecasts of a batch of scenes: (B, N, 8, 2) -> (B, N, 12, 2), NaN without a last observation."""
+    def forecast(self, histories, agent: int | None = None) -> np.ndarray:
+        """Forecasts of a batch of scenes: (B, N, 8, 2) -> (B, N, 12, 2), NaN without a last observation.
+
+        With ``agent``, only that slot is decoded (every agent still shapes it): (B, 12, 2).
+        """
         h = np.asarray(histories, dtype=np.float64)
         if h.ndim != 4 or h.shape[2:] != (OBS, 2):
             raise ValueError(f"histories must have shape (B, N, {OBS}, 2), got {h.shape}")
         if len(h) == 0 or h.shape[1] == 0:
             return np.full(h.shape[:2] + (PRED, 2), np.nan)
         valid = np.isfinite(h).all(-1)
+        if agent is not None:
+            mu = self._forward(h, valid.any(-1)[:, None], agent)[:, 0, 0]
+            return np.where(valid[:, agent, -1, None, None], mu, np.nan)
         mu = self._forward(h, valid.any(-1)[:, None])[:, 0]
         return np.where(valid[:, :, -1, None, None], mu, np.nan)
 

@@ -164,7 +164,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
                 optimiser.step()
                 sums += [loss.item(), pred.item(), reg.item(), stats["ade"]]
-                bar.set_postfix(loss=f"{float(loss):.3f}", ade=f"{stats['ade']:.3f}")
+                bar.set_postfix(loss=f"{loss.item():.3f}", ade=f"{stats['ade']:.3f}")
             epoch_s = time.time() - t0
             if rank != 0:
                 continue

@@ -22,6 +22,9 @@ from causal_predict_ros.train.data import load_scenes
 DOCS = Path(__file__).resolve().parents[1]
 TESTS = {"open_area": "data/open_area_test", "density": "data/density_test",
          "narrow_street": "data/narrow_street_test", "open_area_present": "data/open_area_test_present"}
+# The out-of-distribution scenes have 2-3x the agents and counterfactuals: a fixed random half-thousand
+# of each (the same for every run) keeps an evaluation of all methods within minutes on 2 cores.
+OOD_SCENES = {"density": 500, "narrow_street": 500}
 PAPER_AUTOBOTS = {"ade": 0.255, "fde": 0.497, "ace_nc": 0.045, "ace_dc": 0.595, "ace_ic": 0.616}
 
 
@@ -37,7 +40,7 @@ def evaluate_run(run: Path, test: str, max_scenes: int | None, threads: int) -> 
     if out.exists():
         return json.loads(out.read_text())
     predictor = Predictor.load(run / "best.pt", threads=threads)
-    metrics = evaluate(predictor, load_scenes(TESTS[test]), max_scenes=max_scenes)
+    metrics = evaluate(predictor, load_scenes(TESTS[test]), max_scenes=OOD_SCENES.get(test, max_scenes))
     pairs = metrics.pop("_pairs", None)
     if pairs is not None and test == "open_area":
         np.savez_compressed(run / f"eval_{test}_pairs.npz", **pairs)

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The synthetic experiments of docs/results.md, end to end, on a 2-core machine. Every step resumes:
+# datasets skip finished shards, training resumes from last.pt, evaluations reuse their JSON.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+CP=.venv/bin/causal-predict
+SEEDS=${SEEDS:-0}
+
+gen() { $CP sim generate --scenario "$1" --scenes "$2" --seed "$3" --out "$4" ${5:+--removal $5} --workers 2 --quiet; }
+gen open_area 20000 0 data/open_area_train
+gen open_area 1000 10 data/open_area_val
+gen open_area 2000 1 data/open_area_test
+gen density 2000 2 data/density_test
+gen narrow_street 2000 3 data/narrow_street_test
+gen open_area 20000 0 data/open_area_train_present present
+gen open_area 1000 10 data/open_area_val_present present
+gen open_area 2000 1 data/open_area_test_present present
+
+train() { $CP train --config "configs/$1.yaml" --out "runs/$2" --set seed="$3" --resume --quiet; }
+train baseline baseline 0
+for seed in $SEEDS; do
+  # Two lanes, one core each.
+  (train ranking "ranking_s$seed" "$seed"; train augment "augment_s$seed" "$seed") &
+  (train contrastive "contrastive_s$seed" "$seed"; train ranking_present "ranking_present_s$seed" "$seed") &
+  wait
+done
+runs="runs/baseline"
+for seed in $SEEDS; do
+  runs="$runs runs/augment_s$seed runs/contrastive_s$seed runs/ranking_s$seed runs/ranking_present_s$seed"
+done
+.venv/bin/python docs/tools/results.py --runs $runs

@@ -1,0 +1,58 @@
+"""Copy a run's best model into models/ with a model card (data, command, metrics).
+
+    .venv/bin/python docs/tools/ship_model.py runs/ranking models/synthetic_ranking
+
+The card's metrics are read from the run's evaluations in docs/results/ (docs/tools/results.py).
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from causal_predict_ros.model import checkpoint
+
+DOCS = Path(__file__).resolve().parents[1]
+
+
+def main(run: Path, target: Path) -> None:
+    model, meta = checkpoint.load(run / "best.pt")
+    cfg = json.loads((run / "config.json").read_text())
+    evals = {p.name.split("__", 1)[1][:-5]: json.loads(p.read_text())
+             for p in sorted((DOCS / "results").glob(f"{run.name}__*.json"))}
+    meta = dict(meta, shipped_from=str(run), test_metrics={k: {m: v.get(m) for m in
+                                                               ("ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic")}
+                                                           for k, v in evals.items()})
+    checkpoint.save(target.with_suffix(".pt"), model, meta)
+    rows = "\n".join(f"| {k} | {v['ade']:.3f} | {v['fde']:.3f} | " +
+                     " | ".join("-" if v.get(m) is None else f"{v[m]:.3f}" for m in ("ace", "ace_nc", "ace_dc", "ace_ic"))
+                     + " |" for k, v in evals.items())
+    params = sum(p.numel() for p in model.parameters())
+    card = f"""# {target.stem}
+
+Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}) trained with the
+`{cfg['method']}` method.
+
+- Training data: `{cfg['train_data']}` (simulated open-area scenes, `causal-predict sim generate`;
+  {'first ' + str(cfg['max_train_scenes']) + ' scenes, ' if cfg.get('max_train_scenes') else ''}{cfg['epochs']} epochs), validation `{cfg['val_data']}`
+  (model chosen on validation {cfg['select_on'].upper()}: epoch {meta.get('epoch')}).
+- Initialised from: `{cfg.get('init') or 'scratch'}`.
+- Command: `{meta.get('command', 'causal-predict train --config ... --out ' + str(run))}`
+- Config: see `config` in the checkpoint's metadata (`checkpoint.read(path)['metadata']`).
+
+Test metrics (ego of each scene; metres; `docs/tools/results.py`, `causal-predict eval`; density and
+narrow street: the same fixed random 500 of their 2000 scenes for every model):
+
+| test set | ADE | FDE | ACE | ACE-NC | ACE-DC | ACE-IC |
+|---|---|---|---|---|---|---|
+{rows}
+
+Limits: trained on simulated ORCA crowds only; it has not seen real pedestrians (ETH-UCY transfer
+models come later). Forecasts are deterministic (one mode).
+"""
+    target.with_suffix(".md").write_text(card)
+    print(card)
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]), Path(sys.argv[2]))

@@ -2,11 +2,10 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
-import numpy as np
 
+from .. import distributed
 from ..files import write_json, write_npz
 from ..sim import dataset
 from ..sim.engine import Crowd, rollout
@@ -70,30 +69,16 @@ def cmd_run(args) -> int:
     return 0
 
 
-def _distributed():
-    """(rank, world, barrier) under torchrun, else (0, 1, None)."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world <= 1:
-        return 0, 1, None
-    import torch.distributed as dist
-    os.environ.setdefault("GLOO_SOCKET_IFNAME", "lo")
-    if not dist.is_initialized():
-        dist.init_process_group("gloo")
-    return dist.get_rank(), dist.get_world_size(), dist.barrier
-
-
 def cmd_generate(args) -> int:
     if args.workers < 1:
         raise ValueError("--workers must be at least 1")
-    rank, world, barrier = _distributed()
+    rank, world = distributed.init()
     try:
         stats = dataset.generate(args.scenario, args.scenes, args.seed, args.out, workers=args.workers,
                                  removal=args.removal, shard_size=args.shard_size, rank=rank, world=world,
-                                 progress=not args.quiet, barrier=barrier)
+                                 progress=not args.quiet, barrier=distributed.barrier if world > 1 else None)
     finally:
-        if world > 1:
-            import torch.distributed as dist
-            dist.destroy_process_group()
+        distributed.shutdown(world)
     if stats is not None:
         if args.json:
             write_json(args.json, stats)

@@ -7,8 +7,6 @@ validation metric, with its metadata: what the shipped models are copied from).
 from __future__ import annotations
 
 import csv
-import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -16,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .. import distributed
 from ..evaluation.metrics import evaluate
 from ..files import write_json
 from ..model import checkpoint
@@ -27,17 +26,6 @@ from .data import EGO, SceneSet, batches, counterfactual_batch, load_scenes, to_
 
 METRIC_FIELDS = ["epoch", "loss", "pred_loss", "reg_loss", "train_ade", "val_ade", "val_fde", "val_ace",
                  "val_ace_nc", "val_ace_dc", "val_ace_ic", "scenes_per_s", "epoch_s", "lr"]
-
-
-def _distributed():
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world <= 1:
-        return 0, 1
-    import torch.distributed as dist
-    os.environ.setdefault("GLOO_SOCKET_IFNAME", "lo")
-    if not dist.is_initialized():
-        dist.init_process_group("gloo")
-    return dist.get_rank(), dist.get_world_size()
 
 
 def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, rng, generator):
@@ -114,7 +102,7 @@ def _open_log(path: Path, resume: bool):
 
 def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True) -> dict:
     """Train; returns the best validation metrics (on rank 0)."""
-    rank, world = _distributed()
+    rank, world = distributed.init()
     torch.set_num_threads(cfg.threads)
     out = Path(out)
     torch.manual_seed(cfg.seed)
@@ -194,9 +182,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     finally:
         if log_file:
             log_file.close()
-        if world > 1:
-            import torch.distributed as dist
-            dist.destroy_process_group()
+        distributed.shutdown(world)
     if rank == 0:
         write_json(out / "best.json", best)
     return best

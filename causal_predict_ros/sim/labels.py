@@ -43,23 +43,18 @@ def categorise(effects: np.ndarray, direct: np.ndarray) -> np.ndarray:
     return cat
 
 
-def _variants(crowd: Crowd) -> tuple[np.ndarray, np.ndarray]:
-    """(scene index, removed agent) of every counterfactual variant: one per present agent."""
-    s, j = np.nonzero(crowd.present)
-    return s, j
-
-
 def label(crowd: Crowd, p: SimParams, removal: str = "start", n_frames: int = N_FRAMES,
           obs_frames: int = OBS_FRAMES, factual: tuple[np.ndarray, np.ndarray] | None = None) -> Labels:
     """Simulate the factual scenes and every single-agent removal; return the full label matrices.
 
     ``crowd`` is the initial state (left unchanged). ``factual`` may pass an already simulated
-    (trajectories, neighbours) pair of the same crowd, so filters can run before labelling.
+    (trajectories, neighbours) pair of the same crowd, so filters can run before labelling; removal
+    ``present`` re-runs the factual scene anyway, since it needs the state at the last observed frame.
     """
     if removal not in REMOVALS:
         raise ValueError(f"removal must be one of {REMOVALS}, not {removal!r}")
     S, N = crowd.shape
-    scene, removed = _variants(crowd)
+    scene, removed = np.nonzero(crowd.present)          # one variant per present agent
     if removal == "start":
         if factual is None:
             factual = rollout(crowd.copy(), n_frames, p)

@@ -31,7 +31,11 @@ PAPER_AUTOBOTS = {"ade": 0.255, "fde": 0.497, "ace_nc": 0.045, "ace_dc": 0.595, 
 def run_label(run: Path) -> tuple[str, str]:
     cfg = json.loads((run / "config.json").read_text())
     removal = json.loads((Path(cfg["train_data"]) / "manifest.json").read_text())["removal"]
-    method = cfg["method"] if removal == "start" else f"{cfg['method']} (present)"
+    method = cfg["method"]
+    if method == "baseline" and cfg.get("init"):
+        method = "baseline + fine-tuning (control)"
+    if removal != "start":
+        method += " (present)"
     return method, f"seed {cfg['seed']}"
 
 

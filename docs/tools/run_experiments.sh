@@ -20,12 +20,14 @@ train() { $CP train --config "configs/$1.yaml" --out "runs/$2" --set seed="$3" -
 train baseline baseline 0
 for seed in $SEEDS; do
   # Two lanes, one core each.
-  (train ranking "ranking_s$seed" "$seed"; train augment "augment_s$seed" "$seed") &
+  (train ranking "ranking_s$seed" "$seed"; train augment "augment_s$seed" "$seed";
+   train baseline_finetune "baseline_ft_s$seed" "$seed") &
   (train contrastive "contrastive_s$seed" "$seed"; train ranking_present "ranking_present_s$seed" "$seed") &
   wait
 done
 runs="runs/baseline"
 for seed in $SEEDS; do
-  runs="$runs runs/augment_s$seed runs/contrastive_s$seed runs/ranking_s$seed runs/ranking_present_s$seed"
+  runs="$runs runs/baseline_ft_s$seed runs/augment_s$seed runs/contrastive_s$seed runs/ranking_s$seed"
+  runs="$runs runs/ranking_present_s$seed"
 done
 .venv/bin/python docs/tools/results.py --runs $runs

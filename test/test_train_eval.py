@@ -62,7 +62,7 @@ def test_resume_continues_and_eval_reports(tmp_path, data):
     metrics = json.loads(out.read_text())
     assert {"ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic"} <= set(metrics)
     assert metrics["ade"] > 0 and metrics["ace"] >= 0
-    assert (tmp_path / "p" / "effects.png").exists()
+    assert (tmp_path / "p" / "effects.png").exists() and (tmp_path / "p" / "forecasts.png").exists()
 
 
 @pytest.mark.parametrize("content, message", [

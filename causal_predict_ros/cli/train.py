@@ -4,6 +4,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 from ..files import write_json
 
 
@@ -65,9 +67,13 @@ def cmd_eval(args) -> int:
     metrics = evaluate(predictor, scenes, max_scenes=args.max_scenes)
     pairs = metrics.pop("_pairs", None)
     metrics.update(model=str(args.model), data=str(args.data))
-    if args.plots and pairs is not None:
-        from ..evaluation.plots import effect_scatter
-        effect_scatter(pairs, args.plots / "effects.png", title=f"{args.model} on {args.data}")
+    if args.plots:
+        from ..evaluation.plots import effect_scatter, forecast_scenes
+        shown = np.arange(min(6, len(scenes)))
+        forecast_scenes(scenes.past[shown], scenes.future[shown], predictor.forecast(scenes.past[shown]),
+                        args.plots / "forecasts.png", title=f"{args.model} on {args.data}")
+        if pairs is not None:
+            effect_scatter(pairs, args.plots / "effects.png", title=f"{args.model} on {args.data}")
     if args.json:
         write_json(args.json, metrics)
     print(json.dumps({k: v for k, v in metrics.items() if k != "ace_by_quantile"}))

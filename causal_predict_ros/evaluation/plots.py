@@ -71,3 +71,41 @@ def ace_by_quantile(results: dict, path: Path, title: str = "") -> Path:
     out = _save(fig, path)
     plt.close(fig)
     return out
+
+
+def forecast_scenes(past, future, forecasts, path: Path, title: str = "", columns: int = 3) -> Path:
+    """Scenes with every agent's observed past, true future and forecast; the ego (slot 0) in black.
+
+    past (S, N, 8, 2), future (S, N, 12, 2), forecasts (S, N, 12, 2).
+    """
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+    S = len(past)
+    rows = -(-S // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(3.6 * columns, 3.6 * rows + 0.5), squeeze=False)
+    for ax in axes.flat[S:]:
+        ax.axis("off")
+    for s, ax in enumerate(axes.flat[:S]):
+        for i in range(past.shape[1]):
+            if not np.isfinite(past[s, i, -1]).all():
+                continue
+            ego = i == 0
+            c, w = ("black", 2.0) if ego else ("#9e9e9e", 1.0)
+            ax.plot(past[s, i, :, 0], past[s, i, :, 1], "-", color=c, lw=w)
+            truth = np.vstack([past[s, i, -1:], future[s, i]])
+            pred = np.vstack([past[s, i, -1:], forecasts[s, i]])
+            ax.plot(truth[:, 0], truth[:, 1], "--", color=c, lw=w * 0.8)
+            ax.plot(pred[:, 0], pred[:, 1], "-", color="#d1495b" if ego else "#e8a0a9", lw=w)
+        ax.set_aspect("equal")
+        ax.set_title(f"scene {s}", fontsize=8)
+        ax.tick_params(labelsize=6)
+    handles = [Line2D([], [], color="black", lw=2, label="ego: observed"),
+               Line2D([], [], color="black", ls="--", label="true future"),
+               Line2D([], [], color="#d1495b", lw=2, label="forecast"),
+               Line2D([], [], color="#9e9e9e", label="others")]
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.96))
+    out = _save(fig, path)
+    plt.close(fig)
+    return out

@@ -23,9 +23,10 @@ def displacement(forecast: np.ndarray, future: np.ndarray) -> tuple[np.ndarray, 
 def scene_forecasts(predictor, scenes: SceneSet, idx: np.ndarray, with_effects: bool, chunk: int = 64):
     """Ego forecasts for the factual scenes and, optionally, the ego's estimated effect of each neighbour.
 
-    Returns factual forecasts (len(idx), N, 12, 2) and estimated effects (len(idx), N) (NaN where no
-    neighbour)."""
-    factual = np.concatenate([predictor.forecast(scenes.past[idx[i:i + chunk]]) for i in range(0, len(idx), chunk)])
+    Returns the ego's factual forecasts (len(idx), 12, 2) and estimated effects (len(idx), N) (NaN
+    where no neighbour). Only the ego is decoded; every agent still shapes its forecast."""
+    factual = np.concatenate([predictor.forecast(scenes.past[idx[i:i + chunk]], agent=EGO)
+                              for i in range(0, len(idx), chunk)])
     if not with_effects:
         return factual, None
     N = scenes.present.shape[1]
@@ -37,7 +38,7 @@ def scene_forecasts(predictor, scenes: SceneSet, idx: np.ndarray, with_effects: 
         r, a = rows[i:i + chunk * 4], agents[i:i + chunk * 4]
         cf_past = scenes.cf[idx[r], a, :, :8].astype(np.float32)
         cf_fc = predictor.forecast(cf_past, agent=EGO)
-        est[r, a] = np.linalg.norm(cf_fc - factual[r, EGO], axis=-1).mean(-1)
+        est[r, a] = np.linalg.norm(cf_fc - factual[r], axis=-1).mean(-1)
     return factual, est
 
 
@@ -50,8 +51,8 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
     labelled = scenes.cf is not None and scenes.effects is not None
     factual, est = scene_forecasts(predictor, scenes, idx, labelled)
     future = scenes.future[idx]
-    scored = np.isfinite(future[:, EGO]).all((-1, -2)) & np.isfinite(factual[:, EGO]).all((-1, -2))
-    ade, fde = displacement(factual[scored, EGO], future[scored, EGO])
+    scored = np.isfinite(future[:, EGO]).all((-1, -2)) & np.isfinite(factual).all((-1, -2))
+    ade, fde = displacement(factual[scored], future[scored, EGO])
     result = {"scenes": int(len(idx)), "scored": int(scored.sum()), "ade": float(ade.mean()),
               "fde": float(fde.mean()), "ace": None, "ace_nc": None, "ace_dc": None, "ace_ic": None,
               "ace_by_quantile": None}

@@ -42,10 +42,12 @@ class Predictor:
         return cls(model, metadata)
 
     @staticmethod
-    def check_history(history) -> np.ndarray:
+    def check_history(history, batched: bool = False) -> np.ndarray:
+        """A float64 copy of (N, 8, 2) histories, or (B, N, 8, 2) when batched; ValueError otherwise."""
         h = np.array(history, dtype=np.float64, copy=True)
-        if h.ndim != 3 or h.shape[1:] != (OBS, 2):
-            raise ValueError(f"history must have shape (N, {OBS}, 2), got {h.shape}")
+        shape = "(B, N, 8, 2)" if batched else "(N, 8, 2)"
+        if h.ndim != (4 if batched else 3) or h.shape[-2:] != (OBS, 2):
+            raise ValueError(f"history must have shape {shape}, got {h.shape}")
         if np.isinf(h).any():
             raise ValueError("history contains inf values")
         return h
@@ -68,9 +70,7 @@ class Predictor:
 
         With ``agent``, only that slot is decoded (every agent still shapes it): (B, 12, 2).
         """
-        h = np.asarray(histories, dtype=np.float64)
-        if h.ndim != 4 or h.shape[2:] != (OBS, 2):
-            raise ValueError(f"histories must have shape (B, N, {OBS}, 2), got {h.shape}")
+        h = self.check_history(histories, batched=True)
         if len(h) == 0 or h.shape[1] == 0:
             return np.full(h.shape[:2] + (PRED, 2), np.nan)
         valid = np.isfinite(h).all(-1)

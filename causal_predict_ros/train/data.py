@@ -32,6 +32,12 @@ class SceneSet:
     def __len__(self) -> int:
         return len(self.present)
 
+    def take(self, idx) -> "SceneSet":
+        """The scenes at idx (labels and counterfactuals included)."""
+        pick = lambda a: None if a is None else a[idx]  # noqa: E731
+        return SceneSet(self.past[idx], self.future[idx], self.present[idx], pick(self.cf), pick(self.effects),
+                        pick(self.category), self.removal)
+
 
 def load_scenes(path: Path, with_counterfactuals: bool = True) -> SceneSet:
     """A simulated dataset folder (or shard) as a SceneSet; raises DatasetError."""

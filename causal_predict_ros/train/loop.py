@@ -108,9 +108,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     torch.manual_seed(cfg.seed)
     train = load_scenes(Path(cfg.train_data))
     if cfg.max_train_scenes:
-        keep = np.arange(min(cfg.max_train_scenes, len(train)))
-        train = SceneSet(train.past[keep], train.future[keep], train.present[keep], train.cf[keep],
-                         train.effects[keep], train.category[keep], train.removal)
+        train = train.take(np.arange(min(cfg.max_train_scenes, len(train))))
     val = load_scenes(Path(cfg.val_data))
     model = Forecaster(cfg.model)
     if cfg.init:

@@ -10,3 +10,7 @@ batch_size: 16
 lr: 2.34e-5
 seed: 0
 threads: 2
+# Social attention links agents within 5 m (the simulator's neighbour range) in the first encoder layer and
+# 2 m in the second, which keeps a removal's influence local (see causal_predict_ros/model/autobots.py).
+model:
+  social_radius: [5.0, 2.0]

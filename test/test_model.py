@@ -17,10 +17,13 @@ def _scene(n, seed=0):
     return start + vel * np.arange(8)[None, :, None]
 
 
-@pytest.fixture(scope="module")
-def model_file(tmp_path_factory):
+RADII = {"all_pairs": None, "radius": (3.0, 1.5)}
+
+
+@pytest.fixture(scope="module", params=list(RADII))
+def model_file(request, tmp_path_factory):
     torch.manual_seed(0)
-    model = Forecaster(ModelConfig())
+    model = Forecaster(ModelConfig(social_radius=RADII[request.param]))
     # Untrained weights are tiny; scale them up so that agents really interact in these tests.
     with torch.no_grad():
         for p in model.parameters():
@@ -51,9 +54,10 @@ def test_masking_equals_deleting(predictor):
     assert np.nanmax(out.effects) > 1e-3, "agents should influence each other"
 
 
-def test_network_masking_equals_deleting_to_1e4_m():
+@pytest.mark.parametrize("radius", list(RADII.values()), ids=list(RADII))
+def test_network_masking_equals_deleting_to_1e4_m(radius):
     torch.manual_seed(1)
-    model = Forecaster(ModelConfig()).eval()
+    model = Forecaster(ModelConfig(social_radius=radius)).eval()
     hist = torch.cumsum(torch.randn(2, 6, 8, 2) * 0.3, 2)
     valid = torch.ones(2, 6, 8, dtype=torch.bool)
     valid[1, 3, :4] = False
@@ -65,6 +69,37 @@ def test_network_masking_equals_deleting_to_1e4_m():
             rest = [k for k in range(6) if k != j]
             deleted = model(hist[:, rest], valid[:, rest])["mu"][:, 0]
             assert (masked[:, j + 1, rest] - deleted).abs().max() < 1e-4
+
+
+@pytest.mark.parametrize("radius", list(RADII.values()), ids=list(RADII))
+def test_sparse_removal_effects_equal_the_masked_batch(radius):
+    torch.manual_seed(2)
+    # In float64, so that the comparison tests the bookkeeping rather than float32 round-off.
+    model = Forecaster(ModelConfig(social_radius=radius)).double().eval()
+    with torch.no_grad():
+        for p in model.parameters():
+            p.mul_(3.0)
+    n = 9
+    hist = torch.from_numpy(_scene(n, seed=3))[None]
+    valid = torch.ones(1, n, 8, dtype=torch.bool)
+    valid[0, 4, :5] = False
+    keep = torch.ones(1, n + 1, n, dtype=torch.bool)
+    keep[0, torch.arange(1, n + 1), torch.arange(n)] = False
+    with torch.no_grad():
+        mu = model(hist, valid, keep)["mu"][0]
+        fast_mu, effects = model.removal_effects(hist, valid)
+    dense = (mu[1:] - mu[0]).norm(dim=-1).mean(-1).T          # [i, j]
+    off = ~torch.eye(n, dtype=torch.bool)
+    assert (fast_mu - mu[0]).abs().max() < 1e-9
+    assert (effects - dense)[off].abs().max() < 1e-9
+    if radius is not None:
+        # Agents beyond the chain of radii are not recomputed: their effect is exactly zero.
+        assert (effects[off] == 0).any() and (effects[off] > 1e-3).any()
+
+
+def test_social_radius_needs_one_value_per_layer():
+    with pytest.raises(ValueError, match="one radius per encoder layer"):
+        Forecaster(ModelConfig(social_radius=(3.0,)))
 
 
 def test_forecasts_follow_rigid_motions_of_the_scene(predictor):

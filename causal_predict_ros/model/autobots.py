@@ -34,10 +34,15 @@ class ModelConfig:
     dropout: float = 0.1
     geometry_dim: int = 8          # geometric value features per head in social attention
     projection: tuple = (256, 128)  # regulariser head after the flattened ego encoding
+    # Per encoder layer, the distance (m) within which social attention links two agents at a step;
+    # None links every pair. A radius keeps a removal's influence local, which removal_effects exploits.
+    social_radius: tuple | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["projection"] = list(self.projection)
+        if self.social_radius is not None:
+            d["social_radius"] = [float(r) for r in self.social_radius]
         return d
 
     @classmethod
@@ -45,6 +50,8 @@ class ModelConfig:
         d = dict(d)
         if "projection" in d:
             d["projection"] = tuple(d["projection"])
+        if d.get("social_radius") is not None:
+            d["social_radius"] = tuple(float(r) for r in d["social_radius"])
         return cls(**d)
 
 
@@ -71,7 +78,10 @@ def pair_features(hist, valid, origin, rot):
 
 
 class SocialAttention(nn.Module):
-    """Attention across agents at each time step, with relative geometry as bias and values."""
+    """Attention across agents at each time step, with relative geometry as bias and values.
+
+    Queries may be a subset of the agents (the rows a counterfactual changes); keys are all agents.
+    """
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
@@ -85,25 +95,37 @@ class SocialAttention(nn.Module):
         self.ff = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, cfg.ff), nn.GELU(), nn.Dropout(cfg.dropout),
                                 nn.Linear(cfg.ff, d), nn.Dropout(cfg.dropout))
 
-    def forward(self, x, pairs, allowed):
-        """x (B, V, N, T, d); pairs (B, T, N, N, 7); allowed (B, V, T, N, N) key mask [i attends j]."""
-        B, V, N, T, d = x.shape
+    def geometry_terms(self, pairs):
+        """(B, T, N, N, h, 1 + g): per-head bias and geometric values of each pair."""
+        return self.geometry(pairs).unflatten(-1, (self.h, 1 + self.g))
+
+    def forward(self, xq, xkv, geo, allowed):
+        """xq (B, V, M, T, d) query agents; xkv (B, V or 1, N, T, d) every agent; geo (B, V or 1, T, M, N,
+        h, 1 + g) the query rows' geometry terms; allowed (B, V, T, M, N) key mask [query attends key]."""
+        B, V, M, T, d = xq.shape
         h, dh, g = self.h, self.dh, self.g
-        q, k, v = self.qkv(self.norm(x)).view(B, V, N, T, 3, h, dh).unbind(4)
-        geo = self.geometry(pairs).view(B, T, N, N, h, 1 + g)
-        bias, geo_val = geo[..., 0].permute(0, 1, 4, 2, 3), geo[..., 1:]      # (B,T,h,N,N), (B,T,N,N,h,g)
-        scores = torch.einsum("bvithd,bvjthd->bvthij", q, k) / dh ** 0.5 + bias[:, None]
+        w, b = self.qkv.weight, self.qkv.bias
+        if xq is xkv:
+            q, k, v = self.qkv(self.norm(xq)).unflatten(-1, (3, h, dh)).unbind(-3)
+        else:
+            q = nn.functional.linear(self.norm(xq), w[:d], b[:d]).unflatten(-1, (h, dh))
+            k, v = nn.functional.linear(self.norm(xkv), w[d:], b[d:]).unflatten(-1, (2, h, dh)).unbind(-3)
+        bias, geo_val = geo[..., 0].permute(0, 1, 2, 5, 3, 4), geo[..., 1:]   # (B,V,T,h,M,N), (B,V,T,M,N,h,g)
+        scores = torch.einsum("bvmthd,bvjthd->bvthmj", q, k) / dh ** 0.5 + bias
         scores = scores.masked_fill(~allowed[:, :, :, None], float("-inf"))
         attn = torch.softmax(scores, dim=-1)
-        out_v = torch.einsum("bvthij,bvjthd->bvithd", attn, v).reshape(B, V, N, T, d)
-        out_g = torch.einsum("bvthij,btijhg->bvithg", attn, geo_val).reshape(B, V, N, T, h * g)
-        x = x + self.drop(self.out(torch.cat([out_v, out_g], -1)))
+        out_v = torch.einsum("bvthmj,bvjthd->bvmthd", attn, v).reshape(B, V, M, T, d)
+        out_g = torch.einsum("bvthmj,bvtmjhg->bvmthg", attn, geo_val).reshape(B, V, M, T, h * g)
+        x = xq + self.drop(self.out(torch.cat([out_v, out_g], -1)))
         return x + self.ff(x)
 
 
 class Forecaster(nn.Module):
     def __init__(self, cfg: ModelConfig = ModelConfig()):
         super().__init__()
+        if cfg.social_radius is not None and len(cfg.social_radius) != cfg.encoder_layers:
+            raise ValueError(f"social_radius needs one radius per encoder layer ({cfg.encoder_layers}), "
+                             f"got {list(cfg.social_radius)}")
         self.cfg = cfg
         d = cfg.d_model
         self.embed = nn.Linear(4, d)
@@ -120,10 +142,10 @@ class Forecaster(nn.Module):
         p1, p2 = cfg.projection
         self.projection = nn.Sequential(nn.Linear(OBS * d, p1), nn.ReLU(), nn.Linear(p1, p2))
 
-    def encode(self, hist, valid, keep=None):
-        """Encoded histories (B, V, N, T, d) and the frames. hist (B, N, T, 2) world, NaN allowed where
-        invalid; valid (B, N, T); keep (B, V, N) which agents each variant keeps (default: one variant
-        with every agent that has an observation)."""
+    def inputs(self, hist, valid):
+        """Everything the layers need that no counterfactual changes: embedded histories (B, N, T, d),
+        temporal padding (B, N, T), each social layer's geometry terms and which pairs it may connect
+        ((B, T, N, N): key observed, within the layer's radius), and the agents' frames."""
         B, N, T, _ = hist.shape
         assert T == OBS, f"expected {OBS} observed steps, got {T}"
         hist = torch.where(valid[..., None], hist, torch.zeros_like(hist))
@@ -134,15 +156,32 @@ class Forecaster(nn.Module):
         step[..., 1:, :] = torch.where(both[..., None], local[..., 1:, :] - local[..., :-1, :], 0.0)
         local = torch.where(valid[..., None], local, torch.zeros_like(local))
         x = self.embed(torch.cat([local, step], -1)) + self.time
-        if keep is None:
-            keep = valid.any(-1)[:, None]
-        V = keep.shape[1]
         # An agent with no observation at all still needs one key for its own (discarded) attention.
         pad = ~valid
         pad[..., -1] &= valid.any(-1)
         pairs = pair_features(hist, valid, origin, rot)
+        vt = valid.transpose(1, 2)                                       # (B, T, N)
+        observed = vt[:, :, None, :].expand(B, T, N, N)
+        links = []
+        for layer in range(self.cfg.encoder_layers):
+            if self.cfg.social_radius is None:
+                links.append(observed)
+            else:
+                near = (pairs[..., 2] <= self.cfg.social_radius[layer]) & vt[:, :, :, None]
+                links.append(observed & near)
+        geo = [social.geometry_terms(pairs) for social in self.social]
+        return x, pad, geo, links, origin, rot
+
+    def encode(self, hist, valid, keep=None):
+        """Encoded histories (B, V, N, T, d) and the frames. hist (B, N, T, 2) world, NaN allowed where
+        invalid; valid (B, N, T); keep (B, V, N) which agents each variant keeps (default: one variant
+        with every agent that has an observation)."""
+        x, pad, geo, links, origin, rot = self.inputs(hist, valid)
+        B, N, T, _ = x.shape
+        if keep is None:
+            keep = valid.any(-1)[:, None]
+        V = keep.shape[1]
         eye = torch.eye(N, dtype=torch.bool, device=hist.device)
-        allowed = (valid.transpose(1, 2)[:, None, :, None, :] & keep[:, :, None, None, :]) | eye
         x = x[:, None].expand(B, V, N, T, x.shape[-1])
         for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
             if layer == 0 and V > 1:
@@ -153,8 +192,66 @@ class Forecaster(nn.Module):
                 x = temporal(x.reshape(B * V * N, T, -1),
                              src_key_padding_mask=pad[:, None].expand(B, V, N, T).reshape(B * V * N, T))
                 x = x.view(B, V, N, T, -1)
-            x = social(x, pairs, allowed)
+            allowed = (links[layer][:, None] & keep[:, :, None, None, :]) | eye
+            x = social(x, x, geo[layer][:, None], allowed)
         return x, origin, rot, pad
+
+    @torch.no_grad()
+    def removal_effects(self, hist, valid):
+        """One scene's forecasts and every removal's effect, computing only what each removal changes.
+
+        hist (1, N, T, 2), valid (1, N, T). Returns world forecasts (N, 12, 2) and effects (N, N),
+        [i, j] = mean distance over the 12 steps between i's forecast with and without agent j. Removing
+        j changes agent i only if a chain of social links (one per encoder layer, ``social_radius``)
+        joins them; every other forecast is the factual one, so its effect is exactly 0 and is not
+        recomputed. Equal to ``forward`` with one key-masked variant per agent (test/test_model.py).
+        """
+        x0, pad, geo, links, origin, rot = self.inputs(hist, valid)
+        _, N, T, d = x0.shape
+        dev = hist.device
+        seen = valid[0].any(-1)
+        eye = torch.eye(N, dtype=torch.bool, device=dev)
+        every = torch.arange(N, device=dev)
+        # The factual pass, keeping each layer's temporal and social outputs (N, T, d).
+        x, factual_t, factual_s = x0[:, None], [], []
+        for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
+            x = temporal(x[0, 0], src_key_padding_mask=pad[0])[None, None]
+            factual_t.append(x[0, 0])
+            x = social(x, x, geo[layer][:, None], (links[layer] & seen)[:, None] | eye)
+            factual_s.append(x[0, 0])
+        mu_factual, _ = self.decode(x, pad)
+        # Variant j removes agent j. changed[j, i]: agent i's state differs from the factual one.
+        changed = torch.zeros(N, N, dtype=torch.bool, device=dev)
+        state = None
+        for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
+            keys = factual_t[layer][None].expand(N, N, T, d)
+            if changed.any():
+                j, i = changed.nonzero(as_tuple=True)
+                keys = keys.clone()
+                keys[j, i] = temporal(state[j, i], src_key_padding_mask=pad[0, i])
+            reach = links[layer][0].any(0) & ~eye                           # [i, k]: i attends k at some step
+            source = (changed | eye).float()
+            changed = (changed | (source @ reach.T.float() > 0)) & ~eye & seen[None]
+            count = changed.sum(1)
+            width = max(int(count.max()), 1)
+            # Each variant's changed agents first, padded to the widest variant.
+            rows = torch.sort((~changed).to(torch.uint8), dim=1, stable=True).indices[:, :width]  # (V, M)
+            real = torch.arange(width, device=dev)[None] < count[:, None]
+            query = keys[every[:, None], rows]                                           # (V, M, T, d)
+            link = links[layer][0][:, rows].permute(1, 0, 2, 3)                         # (V, T, M, N)
+            allowed = (link & (seen[None] & ~eye)[:, None, None]) | (rows[:, None, :, None] == every)
+            geo_rows = geo[layer][0][:, rows].permute(1, 0, 2, 3, 4, 5)                 # (V, T, M, N, h, g+1)
+            kv = factual_t[layer][None, None] if layer == 0 else keys[None]
+            out = social(query[None], kv, geo_rows[None], allowed[None])[0]
+            state = factual_s[layer][None].expand(N, N, T, d).clone()
+            state[every[:, None].expand_as(rows)[real], rows[real]] = out[real]
+        j, i = changed.nonzero(as_tuple=True)
+        effects = torch.zeros(N, N, dtype=x0.dtype, device=dev)
+        if len(j):
+            mu_rows, _ = self.decode(state[j, i][None, None], pad[0, i][None])
+            effects[i, j] = (mu_rows[0, 0] - mu_factual[0, 0, i]).norm(dim=-1).mean(-1)
+        mu_world = frames.to_world(mu_factual[0, 0], origin[0], rot[0])
+        return mu_world, effects
 
     def decode(self, memory, pad):
         """Laplace location and scale (B, V, N, 12, 2) in each agent's frame."""

@@ -52,18 +52,23 @@ class Predictor:
             raise ValueError("history contains inf values")
         return h
 
-    def _forward(self, h: np.ndarray, keep: np.ndarray, only: int | None = None) -> np.ndarray:
-        """World forecasts (B, V, N, 12, 2) of histories h (B, N, 8, 2) (NaN = unobserved) under the
-        variants keep (B, V, N)."""
+    @staticmethod
+    def _tensors(h: np.ndarray):
+        """Histories h (B, N, 8, 2) (NaN = unobserved) as float32 tensors about each scene's first valid
+        point, the validity mask, and that anchor (B, 1, 1, 2). The model is translation invariant (every
+        agent in its own frame): the anchor only keeps float32 precise far from the origin."""
         valid = np.isfinite(h).all(-1)
-        # Work in float32 about each scene's first valid point: the model is translation invariant
-        # (every agent in its own frame); this only keeps float32 precise far from the origin.
         first = np.argmax(valid.reshape(len(h), -1), axis=1)
         anchor = np.nan_to_num(h.reshape(len(h), -1, 2)[np.arange(len(h)), first])[:, None, None]
         hist = torch.from_numpy(np.nan_to_num(h - anchor).astype(np.float32))
+        return hist, torch.from_numpy(valid), anchor
+
+    def _forward(self, h: np.ndarray, only: int | None = None) -> np.ndarray:
+        """World forecasts (B, N, 12, 2) of histories h (B, N, 8, 2), or (B, 1, 12, 2) with ``only``."""
+        hist, valid, anchor = self._tensors(h)
         with torch.inference_mode():
-            mu = self.model(hist, torch.from_numpy(valid), torch.from_numpy(keep), only)["mu"].double().numpy()
-        return mu + anchor[:, None]
+            mu = self.model(hist, valid, only=only)["mu"][:, 0].double().numpy()
+        return mu + anchor
 
     def forecast(self, histories, agent: int | None = None) -> np.ndarray:
         """Forecasts of a batch of scenes: (B, N, 8, 2) -> (B, N, 12, 2), NaN without a last observation.
@@ -75,9 +80,9 @@ class Predictor:
             return np.full(h.shape[:2] + (PRED, 2), np.nan)
         valid = np.isfinite(h).all(-1)
         if agent is not None:
-            mu = self._forward(h, valid.any(-1)[:, None], agent)[:, 0, 0]
+            mu = self._forward(h, agent)[:, 0]
             return np.where(valid[:, agent, -1, None, None], mu, np.nan)
-        mu = self._forward(h, valid.any(-1)[:, None])[:, 0]
+        mu = self._forward(h)
         return np.where(valid[:, :, -1, None, None], mu, np.nan)
 
     def predict(self, history, effects: bool = True) -> Prediction:
@@ -85,20 +90,15 @@ class Predictor:
         N = h.shape[0]
         if N == 0:
             return Prediction(np.zeros((0, PRED, 2)), np.zeros((0, 0)) if effects else None)
-        valid = np.isfinite(h).all(-1)
-        seen = valid.any(-1)
-        if effects:
-            keep = np.tile(seen, (N + 1, 1))
-            keep[np.arange(1, N + 1), np.arange(N)] = False
-        else:
-            keep = seen[None]
-        mu = self._forward(h[None], keep[None])[0]
-        has_forecast = valid[:, -1]
-        forecasts = np.where(has_forecast[:, None, None], mu[0], np.nan)
-        out_effects = None
-        if effects:
-            gap = np.linalg.norm(mu[1:] - mu[0][None], axis=-1).mean(-1)     # [j, i]
-            out_effects = gap.T.copy()
-            out_effects[~has_forecast] = np.nan
-            out_effects[np.arange(N), np.arange(N)] = np.nan
+        has_forecast = np.isfinite(h[:, -1]).all(-1)
+        if not effects:
+            mu = self._forward(h[None])[0]
+            return Prediction(np.where(has_forecast[:, None, None], mu, np.nan), None)
+        hist, valid, anchor = self._tensors(h[None])
+        with torch.inference_mode():
+            mu, gap = self.model.removal_effects(hist, valid)
+        forecasts = np.where(has_forecast[:, None, None], mu.double().numpy() + anchor[0], np.nan)
+        out_effects = gap.double().numpy()
+        out_effects[~has_forecast] = np.nan
+        out_effects[np.arange(N), np.arange(N)] = np.nan
         return Prediction(forecasts, out_effects)

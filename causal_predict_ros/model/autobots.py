@@ -80,13 +80,13 @@ def pair_features(hist, valid, origin, rot):
 class SocialAttention(nn.Module):
     """Attention across agents at each time step, with relative geometry as bias and values.
 
-    Queries may be a subset of the agents (the rows a counterfactual changes); keys are all agents.
+    Queries may be a subset of the agents (the rows that a counterfactual changes); keys are all agents.
     """
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         d, h, g = cfg.d_model, cfg.heads, cfg.geometry_dim
-        self.h, self.dh, self.g = h, d // h, g
+        self.d, self.h, self.dh, self.g = d, h, d // h, g
         self.norm = nn.LayerNorm(d)
         self.qkv = nn.Linear(d, 3 * d)
         self.geometry = nn.Sequential(nn.Linear(7, 32), nn.GELU(), nn.Linear(32, h * (1 + g)))
@@ -96,27 +96,33 @@ class SocialAttention(nn.Module):
                                 nn.Linear(cfg.ff, d), nn.Dropout(cfg.dropout))
 
     def geometry_terms(self, pairs):
-        """(B, T, N, N, h, 1 + g): per-head bias and geometric values of each pair."""
+        """(B, N, T, N, h, 1 + g): per-head bias and geometric values of each [query, step, key]."""
         return self.geometry(pairs).unflatten(-1, (self.h, 1 + self.g))
 
-    def forward(self, xq, xkv, geo, allowed):
-        """xq (B, V, M, T, d) query agents; xkv (B, V or 1, N, T, d) every agent; geo (B, V or 1, T, M, N,
-        h, 1 + g) the query rows' geometry terms; allowed (B, V, T, M, N) key mask [query attends key]."""
-        B, V, M, T, d = xq.shape
-        h, dh, g = self.h, self.dh, self.g
-        w, b = self.qkv.weight, self.qkv.bias
-        if xq is xkv:
-            q, k, v = self.qkv(self.norm(xq)).unflatten(-1, (3, h, dh)).unbind(-3)
-        else:
-            q = nn.functional.linear(self.norm(xq), w[:d], b[:d]).unflatten(-1, (h, dh))
-            k, v = nn.functional.linear(self.norm(xkv), w[d:], b[d:]).unflatten(-1, (2, h, dh)).unbind(-3)
-        bias, geo_val = geo[..., 0].permute(0, 1, 2, 5, 3, 4), geo[..., 1:]   # (B,V,T,h,M,N), (B,V,T,M,N,h,g)
-        scores = torch.einsum("bvmthd,bvjthd->bvthmj", q, k) / dh ** 0.5 + bias
-        scores = scores.masked_fill(~allowed[:, :, :, None], float("-inf"))
+    def keys_values(self, x):
+        """Keys and values (..., N, T, h, dh) of agent states (..., N, T, d)."""
+        d = self.d
+        kv = nn.functional.linear(self.norm(x), self.qkv.weight[d:], self.qkv.bias[d:])
+        return kv.unflatten(-1, (2, self.h, self.dh)).unbind(-3)
+
+    def forward(self, xq, kv, geo, allowed, select=None):
+        """xq (B, V, M, T, d) query agents; kv: keys and values (B, V or 1, N, T, h, dh) of every agent;
+        geo (B, V or 1, M, T, N, h, 1 + g) the query rows' geometry terms; allowed (B, V, M, T, N) which
+        keys each query row attends. Returns the updated query rows, or with ``select`` (B, V, M) bool
+        only the selected ones, flattened to (R, T, d)."""
+        d = self.d
+        k, v = kv
+        q = nn.functional.linear(self.norm(xq), self.qkv.weight[:d], self.qkv.bias[:d]).unflatten(-1, (self.h, -1))
+        bias, geo_val = geo[..., 0], geo[..., 1:]                   # (B,V,M,T,N,h), (B,V,M,T,N,h,g)
+        scores = torch.einsum("bvmthd,bvjthd->bvmthj", q, k) / self.dh ** 0.5 + bias.transpose(-1, -2)
+        scores = scores.masked_fill(~allowed[..., None, :], float("-inf"))
         attn = torch.softmax(scores, dim=-1)
-        out_v = torch.einsum("bvthmj,bvjthd->bvmthd", attn, v).reshape(B, V, M, T, d)
-        out_g = torch.einsum("bvthmj,bvtmjhg->bvmthg", attn, geo_val).reshape(B, V, M, T, h * g)
-        x = xq + self.drop(self.out(torch.cat([out_v, out_g], -1)))
+        out_v = torch.einsum("bvmthj,bvjthd->bvmthd", attn, v).flatten(-2)
+        out_g = torch.einsum("bvmthj,bvmtjhg->bvmthg", attn, geo_val).flatten(-2)
+        out = torch.cat([out_v, out_g], -1)
+        if select is not None:
+            xq, out = xq[select], out[select]
+        x = xq + self.drop(self.out(out))
         return x + self.ff(x)
 
 
@@ -159,15 +165,14 @@ class Forecaster(nn.Module):
         # An agent with no observation at all still needs one key for its own (discarded) attention.
         pad = ~valid
         pad[..., -1] &= valid.any(-1)
-        pairs = pair_features(hist, valid, origin, rot)
-        vt = valid.transpose(1, 2)                                       # (B, T, N)
-        observed = vt[:, :, None, :].expand(B, T, N, N)
+        pairs = pair_features(hist, valid, origin, rot).transpose(1, 2)    # (B, N, T, N, 7) [i, t, j]
+        observed = valid[:, None].expand(B, N, N, T).transpose(2, 3)       # key j observed at t
         links = []
         for layer in range(self.cfg.encoder_layers):
             if self.cfg.social_radius is None:
                 links.append(observed)
             else:
-                near = (pairs[..., 2] <= self.cfg.social_radius[layer]) & vt[:, :, :, None]
+                near = (pairs[..., 2] <= self.cfg.social_radius[layer]) & valid[..., None]
                 links.append(observed & near)
         geo = [social.geometry_terms(pairs) for social in self.social]
         return x, pad, geo, links, origin, rot
@@ -181,7 +186,7 @@ class Forecaster(nn.Module):
         if keep is None:
             keep = valid.any(-1)[:, None]
         V = keep.shape[1]
-        eye = torch.eye(N, dtype=torch.bool, device=hist.device)
+        eye = torch.eye(N, dtype=torch.bool, device=hist.device)[:, None, :]
         x = x[:, None].expand(B, V, N, T, x.shape[-1])
         for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
             if layer == 0 and V > 1:
@@ -193,7 +198,8 @@ class Forecaster(nn.Module):
                              src_key_padding_mask=pad[:, None].expand(B, V, N, T).reshape(B * V * N, T))
                 x = x.view(B, V, N, T, -1)
             allowed = (links[layer][:, None] & keep[:, :, None, None, :]) | eye
-            x = social(x, x, geo[layer][:, None], allowed)
+            kv = social.keys_values(x[:, :1] if layer == 0 else x)
+            x = social(x, kv, geo[layer][:, None], allowed)
         return x, origin, rot, pad
 
     @torch.no_grad()
@@ -212,43 +218,49 @@ class Forecaster(nn.Module):
         seen = valid[0].any(-1)
         eye = torch.eye(N, dtype=torch.bool, device=dev)
         every = torch.arange(N, device=dev)
-        # The factual pass, keeping each layer's temporal and social outputs (N, T, d).
-        x, factual_t, factual_s = x0[:, None], [], []
+        # The factual pass, keeping each layer's temporal outputs (N, T, d) and keys and values.
+        x, factual_t, factual_kv = x0[:, None], [], []
         for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
             x = temporal(x[0, 0], src_key_padding_mask=pad[0])[None, None]
             factual_t.append(x[0, 0])
-            x = social(x, x, geo[layer][:, None], (links[layer] & seen)[:, None] | eye)
-            factual_s.append(x[0, 0])
+            factual_kv.append(social.keys_values(x))
+            x = social(x, factual_kv[-1], geo[layer][:, None], (links[layer] & seen)[:, None] | eye[:, None])
         mu_factual, _ = self.decode(x, pad)
-        # Variant j removes agent j. changed[j, i]: agent i's state differs from the factual one.
+        # Variant j removes agent j. changed[j, i]: agent i's state differs from the factual one; the
+        # changed rows' states are kept flat, in the order of changed.nonzero().
         changed = torch.zeros(N, N, dtype=torch.bool, device=dev)
-        state = None
+        rows_out = None
         for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
-            keys = factual_t[layer][None].expand(N, N, T, d)
+            kv = factual_kv[layer]
+            temporal_rows = None
             if changed.any():
                 j, i = changed.nonzero(as_tuple=True)
-                keys = keys.clone()
-                keys[j, i] = temporal(state[j, i], src_key_padding_mask=pad[0, i])
-            reach = links[layer][0].any(0) & ~eye                           # [i, k]: i attends k at some step
+                temporal_rows = temporal(rows_out, src_key_padding_mask=pad[0, i])
+                kv = [t[0].expand(N, N, T, *t.shape[-2:]).clone() for t in kv]
+                for t, rows in zip(kv, social.keys_values(temporal_rows)):
+                    t[j, i] = rows
+                kv = [t[None] for t in kv]
+                where = torch.full((N, N), -1, dtype=torch.long, device=dev)
+                where[j, i] = torch.arange(len(j), device=dev)
+            reach = links[layer][0].any(1) & ~eye                           # [i, k]: i attends k at some step
             source = (changed | eye).float()
             changed = (changed | (source @ reach.T.float() > 0)) & ~eye & seen[None]
             count = changed.sum(1)
             width = max(int(count.max()), 1)
-            # Each variant's changed agents first, padded to the widest variant.
+            # Each variant's changed agents first (ascending), padded to the widest variant.
             rows = torch.sort((~changed).to(torch.uint8), dim=1, stable=True).indices[:, :width]  # (V, M)
             real = torch.arange(width, device=dev)[None] < count[:, None]
-            query = keys[every[:, None], rows]                                           # (V, M, T, d)
-            link = links[layer][0][:, rows].permute(1, 0, 2, 3)                         # (V, T, M, N)
-            allowed = (link & (seen[None] & ~eye)[:, None, None]) | (rows[:, None, :, None] == every)
-            geo_rows = geo[layer][0][:, rows].permute(1, 0, 2, 3, 4, 5)                 # (V, T, M, N, h, g+1)
-            kv = factual_t[layer][None, None] if layer == 0 else keys[None]
-            out = social(query[None], kv, geo_rows[None], allowed[None])[0]
-            state = factual_s[layer][None].expand(N, N, T, d).clone()
-            state[every[:, None].expand_as(rows)[real], rows[real]] = out[real]
+            query = factual_t[layer][rows]                                              # (V, M, T, d)
+            if temporal_rows is not None:
+                at = where[every[:, None], rows]
+                query = torch.where((at >= 0)[..., None, None], temporal_rows[at.clamp(min=0)], query)
+            allowed = (links[layer][0][rows] & (seen[None] & ~eye)[:, None, None]) | \
+                (rows[:, :, None, None] == every)                                       # (V, M, T, N)
+            rows_out = social(query[None], kv, geo[layer][0][rows][None], allowed[None], select=real[None])
         j, i = changed.nonzero(as_tuple=True)
         effects = torch.zeros(N, N, dtype=x0.dtype, device=dev)
         if len(j):
-            mu_rows, _ = self.decode(state[j, i][None, None], pad[0, i][None])
+            mu_rows, _ = self.decode(rows_out[None, None], pad[0, i][None])
             effects[i, j] = (mu_rows[0, 0] - mu_factual[0, 0, i]).norm(dim=-1).mean(-1)
         mu_world = frames.to_world(mu_factual[0, 0], origin[0], rot[0])
         return mu_world, effects

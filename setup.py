@@ -25,6 +25,8 @@ setup(
     entry_points={
         "console_scripts": [
             "causal-predict = causal_predict_ros.cli.main:main",
+            "simulator_node = causal_predict_ros.nodes.simulator_node:main",
+            "predictor_node = causal_predict_ros.nodes.predictor_node:main",
         ],
     },
 )

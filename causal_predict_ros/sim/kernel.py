@@ -180,7 +180,8 @@ def _scene_neighbours(b, pos, vel, present, last_seen, step, neighbor_dist, max_
                     range_sq = nb_d2[i, max_neighbors - 1]
 
 
-@njit(cache=True, parallel=True)
+# nogil: the simulator node computes ground truth in a worker thread while its timer keeps ticking.
+@njit(cache=True, parallel=True, nogil=True)
 def rollout_kernel(pos, vel, goal, present, leader, last_seen, step0, n_frames, steps_per_frame,
                    dt, neighbor_dist, max_neighbors, time_horizon, radius, max_speed, slowdown_dist,
                    cos_half_fov, near_radius, window, visibility, traj_out, nbr_out, record):

@@ -1,0 +1,71 @@
+"""The crowd topics' tables (SPEC.md): tracks, forecasts and causal effects as table columns.
+
+Builders turn arrays into columns for :func:`table.pack`; readers turn a decoded message back into
+arrays. Nodes, the demo and bag tools all go through these, so a topic has one definition.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..model.autobots import PRED
+from . import table
+
+STEP_DT = 0.4   # s between forecast steps
+
+
+def tracks_columns(ids, positions, velocities) -> dict:
+    positions, velocities = np.asarray(positions).reshape(-1, 2), np.asarray(velocities).reshape(-1, 2)
+    return {"x": positions[:, 0], "y": positions[:, 1], "z": np.zeros(len(positions)),
+            "vx": velocities[:, 0], "vy": velocities[:, 1], "id": np.asarray(ids, np.uint32)}
+
+
+def read_tracks(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ids (n,) int64, positions (n, 2), velocities (n, 2) (zeros when the cloud has no vx, vy)."""
+    c = table.unpack(msg, table.TRACKS, required=("x", "y", "id"))
+    n = len(c["x"])
+    pos = np.stack([c["x"], c["y"]], -1).astype(np.float64)
+    vel = np.stack([c.get("vx", np.zeros(n)), c.get("vy", np.zeros(n))], -1).astype(np.float64)
+    return c["id"].astype(np.int64), pos, vel
+
+
+def forecast_columns(ids, forecasts) -> dict:
+    """One row per (agent, step 1..12); agents whose forecast is NaN are left out."""
+    forecasts = np.asarray(forecasts).reshape(-1, PRED, 2)
+    keep = np.isfinite(forecasts).all((-1, -2))
+    f, ids = forecasts[keep], np.asarray(ids)[keep]
+    steps = np.arange(1, PRED + 1)
+    return {"x": f[..., 0].ravel(), "y": f[..., 1].ravel(), "z": np.zeros(f.shape[0] * PRED),
+            "id": np.repeat(ids, PRED).astype(np.uint32), "step": np.tile(steps, len(ids)).astype(np.uint32),
+            "t": np.tile(steps * STEP_DT, len(ids))}
+
+
+def read_forecasts(msg) -> dict[int, np.ndarray]:
+    """id -> (12, 2) forecast (steps missing from the message are NaN)."""
+    c = table.unpack(msg, table.FORECASTS)
+    out: dict[int, np.ndarray] = {}
+    for i in np.unique(c["id"]):
+        rows = c["id"] == i
+        f = np.full((PRED, 2), np.nan)
+        step = c["step"][rows].astype(int) - 1
+        ok = (step >= 0) & (step < PRED)
+        f[step[ok], 0], f[step[ok], 1] = c["x"][rows][ok], c["y"][rows][ok]
+        out[int(i)] = f
+    return out
+
+
+def effect_columns(ids, positions, effects, category) -> dict:
+    """One row per (agent i, neighbour j) with a finite effect; x, y, z are the neighbour's position."""
+    ids = np.asarray(ids)
+    positions = np.asarray(positions).reshape(-1, 2)
+    effects = np.asarray(effects, dtype=np.float64)
+    i, j = np.nonzero(np.isfinite(effects))
+    return {"x": positions[j, 0], "y": positions[j, 1], "z": np.zeros(len(j)),
+            "agent_id": ids[i].astype(np.uint32), "neighbor_id": ids[j].astype(np.uint32),
+            "effect": effects[i, j], "category": np.asarray(category)[i, j].astype(np.uint8)}
+
+
+def read_effects(msg) -> dict[tuple[int, int], tuple[float, int]]:
+    """(agent_id, neighbor_id) -> (effect, category)."""
+    c = table.unpack(msg, table.EFFECTS)
+    return {(int(a), int(b)): (float(e), int(k))
+            for a, b, e, k in zip(c["agent_id"], c["neighbor_id"], c["effect"], c["category"])}

@@ -1,0 +1,111 @@
+"""What both nodes share: parameters with descriptions and ranges, stamps, clouds, markers, main()."""
+from __future__ import annotations
+
+import signal
+import sys
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from sensor_msgs.msg import PointCloud2, PointField
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker
+
+from ..io import table
+
+
+def declare(node, name: str, default, description: str, *, low=None, high=None, choices=None,
+            read_only: bool = True):
+    """Declare a parameter with its description (and range or choices); return its value.
+
+    A value outside the range or choices raises ValueError with the parameter's name."""
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    if choices:
+        desc.additional_constraints = f"one of: {', '.join(choices)}"
+    if low is not None and isinstance(default, float):
+        desc.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    elif low is not None and isinstance(default, int) and not isinstance(default, bool):
+        desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+    try:
+        value = node.declare_parameter(name, default, desc).value
+    except ParameterException as e:
+        raise ValueError(f"parameter {name}: {e}") from None
+    if choices and value not in choices:
+        raise ValueError(f"parameter {name} must be one of {', '.join(choices)}, not {value!r}")
+    return value
+
+
+def to_sec(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def to_time(seconds: float) -> Time:
+    ns = int(round(seconds * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def cloud(schema, columns: dict, header: Header) -> PointCloud2:
+    return table.to_message(table.pack(schema, columns), PointCloud2, PointField, header)
+
+
+def color(r, g, b, a=1.0) -> ColorRGBA:
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def effect_color(effect: float, scale: float = 0.5) -> ColorRGBA:
+    """Grey for no effect through yellow to red at ``scale`` metres and above."""
+    s = float(np.clip(effect / scale, 0.0, 1.0))
+    return color(0.6 + 0.4 * s, 0.6 * (1 - s) + 0.4 * (1 - s), 0.6 * (1 - s), 0.3 + 0.7 * s)
+
+
+def marker(header: Header, ns: str, marker_id: int, kind: int, scale: float, rgba: ColorRGBA) -> Marker:
+    m = Marker(header=header, ns=ns, id=int(marker_id) & 0x7FFFFFFF, type=kind, action=Marker.ADD)
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = float(scale)
+    m.color = rgba
+    m.lifetime = Duration()
+    m.frame_locked = False
+    return m
+
+
+def point(x, y, z=0.0) -> Point:
+    return Point(x=float(x), y=float(y), z=float(z))
+
+
+class MarkerIds:
+    """Remembers which marker ids of a namespace were published, to delete the ones that vanish."""
+
+    def __init__(self, ns: str):
+        self.ns, self.live = ns, set()
+
+    def deletions(self, header: Header, now_ids) -> list[Marker]:
+        now = {int(i) & 0x7FFFFFFF for i in now_ids}
+        gone = [Marker(header=header, ns=self.ns, id=i, action=Marker.DELETE) for i in sorted(self.live - now)]
+        self.live = now
+        return gone
+
+
+def main_for(node_class, args=None) -> int:
+    """Run one node until SIGINT/SIGTERM; a bad parameter is a one-line error and exit status 2."""
+    rclpy.init(args=args)
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    node = None
+    try:
+        node = node_class()
+        executor = rclpy.executors.MultiThreadedExecutor(num_threads=2)
+        executor.add_node(node)
+        executor.spin()
+    except ValueError as e:
+        print(f"{node_class.__name__}: error: {e}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,210 @@
+"""predictor_node: forecasts and per-neighbour causal effects for the tracked crowd, at sensor rate.
+
+Every accepted tracks frame updates the id-keyed histories (tracking/history.py) and becomes the
+pending window; a worker thread predicts on the newest pending window only. A window replaced before
+the worker reached it is counted as skipped, so the node never queues stale work. Malformed frames
+(bad layout, NaN, duplicate ids, stamps going backwards) are rejected and counted; the node keeps
+serving the valid ones. Outputs carry the stamp of the tracks they were computed from.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..io import crowd as tables
+from ..io import table
+from ..io.table import TableError
+from ..model.checkpoint import ModelLoadError
+from ..model.predictor import Predictor
+from ..tracking.history import Associator, FrameError, TrackHistory
+from ..tracking.online import ROBOT_ID, OnlinePredictor
+from . import common
+
+INPUTS = ("pointcloud2", "markerarray", "posearray")
+ODOM_MAX_AGE = 0.5   # s: older robot odometry is not merged into a frame
+
+
+class PredictorNode(Node):
+    def __init__(self):
+        super().__init__("predictor_node")
+        model = common.declare(self, "model", "synthetic_ranking", "model file, or the name of a shipped model")
+        self.input = common.declare(self, "input", "pointcloud2", "message type of the tracks input", choices=INPUTS)
+        odom = common.declare(self, "robot_odom_topic", "", "nav_msgs/Odometry of the robot (empty: none)")
+        self.frame_id = common.declare(self, "frame_id", "map", "frame of the published messages")
+        effects = common.declare(self, "effects", True, "estimate every neighbour's causal effect")
+        threads = common.declare(self, "threads", 2, "torch intra-op threads for inference", low=1, high=64)
+        max_gap = common.declare(self, "max_gap", 1.0, "longest gap (s) interpolated inside a track",
+                                 low=0.1, high=10.0)
+        forget = common.declare(self, "forget_after", 2.0, "a track unseen this long (s) starts afresh",
+                                low=0.1, high=60.0)
+        try:
+            predictor = Predictor.load(model, threads=threads)
+        except ModelLoadError as e:
+            raise ValueError(str(e)) from None
+        self.online = OnlinePredictor(predictor, effects, TrackHistory(max_gap=max_gap, forget_after=forget))
+        self.associator = Associator()
+        self.forecast_pub = self.create_publisher(PointCloud2, "/crowd/forecasts", 10)
+        self.effects_pub = self.create_publisher(PointCloud2, "/crowd/causal_effects", 10)
+        self.markers_pub = self.create_publisher(MarkerArray, "/crowd/markers", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        kind, callback = {"pointcloud2": (PointCloud2, self.on_cloud), "markerarray": (MarkerArray, self.on_markers),
+                          "posearray": (PoseArray, self.on_poses)}[self.input]
+        self.create_subscription(kind, "/crowd/tracks", callback, 10)
+        self.odom = None
+        if odom:
+            self.create_subscription(Odometry, odom, self.on_odom, 10)
+        self.forecast_markers = common.MarkerIds("forecasts")
+        self.link_markers = common.MarkerIds("causal_links")
+        # The newest window waiting for the worker, and what the diagnostics report.
+        self.pending = None
+        self.wake = threading.Condition()
+        self.running = True
+        self.received = self.predicted = self.skipped = self.rejected = 0
+        self.arrivals = deque(maxlen=200)       # wall times of accepted frames
+        self.latency = deque(maxlen=200)        # s from frame arrival to outputs published
+        self.agents = 0
+        self.last_rejection = ""
+        self.worker = threading.Thread(target=self.work, name="inference", daemon=True)
+        self.worker.start()
+        self.create_timer(1.0, self.on_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"model {model}, input {self.input}, effects {'on' if effects else 'off'}")
+
+    # --- input -------------------------------------------------------------------------------------
+    def on_cloud(self, msg: PointCloud2) -> None:
+        self.accept(msg.header, lambda: tables.read_tracks(msg)[:2])
+
+    def on_markers(self, msg: MarkerArray) -> None:
+        def read():
+            adds = [m for m in msg.markers if m.action == Marker.ADD]
+            ids = np.array([m.id for m in adds], np.int64)
+            pos = np.array([[m.pose.position.x, m.pose.position.y] for m in adds]).reshape(-1, 2)
+            return ids, pos
+        header = msg.markers[0].header if msg.markers else None
+        self.accept(header, read)
+
+    def on_poses(self, msg: PoseArray) -> None:
+        def read():
+            pos = np.array([[p.position.x, p.position.y] for p in msg.poses]).reshape(-1, 2)
+            if not np.isfinite(pos).all():
+                raise FrameError("non-finite position")
+            return self.associator.assign(common.to_sec(msg.header.stamp), pos), pos
+        self.accept(msg.header, read)
+
+    def on_odom(self, msg: Odometry) -> None:
+        p = msg.pose.pose.position
+        self.odom = (common.to_sec(msg.header.stamp), p.x, p.y)
+
+    def accept(self, header, read) -> None:
+        arrival = time.perf_counter()
+        self.received += 1
+        try:
+            if header is None:
+                raise FrameError("no header (empty MarkerArray)")
+            ids, pos = read()
+            stamp = common.to_sec(header.stamp)
+            if self.odom is not None and abs(stamp - self.odom[0]) <= ODOM_MAX_AGE:
+                ids = np.append(ids, ROBOT_ID)
+                pos = np.vstack([pos, self.odom[1:]])
+            window = self.online.add(stamp, ids, pos)
+        except (TableError, FrameError, ValueError) as e:
+            self.rejected += 1
+            self.last_rejection = str(e)
+            self.get_logger().warning(f"rejected tracks frame: {e}", throttle_duration_sec=5.0)
+            return
+        self.arrivals.append(arrival)
+        with self.wake:
+            if self.pending is not None:
+                self.skipped += 1
+            self.pending = (window, header, arrival)
+            self.wake.notify()
+
+    # --- inference ---------------------------------------------------------------------------------
+    def work(self) -> None:
+        while True:
+            with self.wake:
+                while self.pending is None and self.running:
+                    self.wake.wait()
+                if not self.running:
+                    return
+                window, header, arrival = self.pending
+                self.pending = None
+            try:
+                result = self.online.predict(window)
+                self.publish(result, Header(stamp=header.stamp, frame_id=self.frame_id))
+            except Exception as e:                     # a failure must not kill the worker
+                self.get_logger().error(f"inference failed: {type(e).__name__}: {e}")
+                continue
+            self.predicted += 1
+            self.agents = len(window.ids)
+            self.latency.append(time.perf_counter() - arrival)
+
+    def publish(self, result, header: Header) -> None:
+        self.forecast_pub.publish(common.cloud(table.FORECASTS, tables.forecast_columns(result.ids, result.forecasts),
+                                               header))
+        if result.effects is not None:
+            columns = tables.effect_columns(result.ids, result.positions, result.effects, result.category)
+            self.effects_pub.publish(common.cloud(table.EFFECTS, columns, header))
+        self.markers_pub.publish(self.markers(result, header))
+
+    def markers(self, result, header: Header) -> MarkerArray:
+        has = np.isfinite(result.forecasts).all((-1, -2))
+        out = self.forecast_markers.deletions(header, result.ids[has])
+        for i, last, f in zip(result.ids[has], result.positions[has], result.forecasts[has]):
+            m = common.marker(header, "forecasts", i, Marker.LINE_STRIP, 0.08, common.color(0.1, 0.8, 0.3))
+            m.points = [common.point(*last)] + [common.point(x, y) for x, y in f]
+            out.append(m)
+        links = []
+        if result.effects is not None:
+            m = common.marker(header, "causal_links", 0, Marker.LINE_LIST, 0.04, common.color(1, 0, 0))
+            i, j = np.nonzero(np.nan_to_num(result.effects) > 0.1)       # causal links only (REFERENCE rule)
+            for a, b in zip(i, j):
+                m.points += [common.point(*result.positions[b], 0.1), common.point(*result.positions[a], 0.1)]
+                c = common.effect_color(result.effects[a, b])
+                m.colors += [c, c]
+            links = [0] if m.points else []
+            out += self.link_markers.deletions(header, links)
+            if m.points:
+                out.append(m)
+        return MarkerArray(markers=out)
+
+    # --- diagnostics -------------------------------------------------------------------------------
+    def on_diagnostics(self) -> None:
+        now = time.perf_counter()
+        rate = sum(1 for t in self.arrivals if now - t <= 5.0) / 5.0
+        lat = np.array(self.latency) * 1000
+        values = {"input_rate_hz": round(rate, 2), "agents": self.agents, "frames_received": self.received,
+                  "frames_predicted": self.predicted, "frames_skipped": self.skipped,
+                  "frames_rejected": self.rejected, "history_resets": self.online.history.resets,
+                  "latency_p50_ms": round(float(np.percentile(lat, 50)), 1) if len(lat) else "",
+                  "latency_p95_ms": round(float(np.percentile(lat, 95)), 1) if len(lat) else "",
+                  "last_rejection": self.last_rejection}
+        level = DiagnosticStatus.OK if rate > 0 else DiagnosticStatus.WARN
+        status = DiagnosticStatus(level=level, name="predictor_node", hardware_id="predictor",
+                                  message="predicting" if rate > 0 else "no tracks input",
+                                  values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+
+    def close(self) -> None:
+        with self.wake:
+            self.running = False
+            self.wake.notify()
+        self.worker.join(timeout=5.0)
+
+
+def main(args=None) -> int:
+    return common.main_for(PredictorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

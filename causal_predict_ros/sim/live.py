@@ -1,0 +1,138 @@
+"""A continuous crowd for the simulator node: one scene stepped tick by tick, arrivals replaced.
+
+Agents that reach their goal (or wander far off) are replaced by a walker drawn from a fresh layout of
+the same scenario, with a new id, so the crowd never empties. :meth:`LiveCrowd.ground_truth` gives
+the true effect matrix by removal ``present``: from the current state, one counterfactual rollout per
+agent (all in one batch), 12 frames ahead, compared with the factual rollout (sim/labels.py's rule).
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from . import scenarios
+from .engine import NEVER, Crowd, rollout
+from .labels import categorise
+from .params import OBS_FRAMES, PRED_FRAMES, SimParams
+
+ARRIVED = 0.6          # m from the goal: the walker is done
+WORLD_LIMIT = 30.0     # m from the origin: a walker this far out is replaced too
+SPAWN_CLEARANCE = 1.0  # m to every present agent
+
+
+@dataclass
+class GroundTruth:
+    ids: np.ndarray        # (n,) uint32
+    positions: np.ndarray  # (n, 2) at the present
+    effects: np.ndarray    # (n, n) [i, j] effect of removing j on i, NaN diagonal
+    category: np.ndarray   # (n, n) uint8 (sim/params.py codes)
+
+
+class LiveCrowd:
+    def __init__(self, scenario: str, seed: int, tick: float = 0.1, p: SimParams = SimParams()):
+        if scenario not in scenarios.SAMPLERS:
+            raise ValueError(f"unknown scenario {scenario!r}; choose one of {', '.join(scenarios.SCENARIOS)}")
+        self.scenario, self.p = scenario, p
+        self.steps_per_tick = max(1, int(round(tick / p.dt)))
+        self.tick = self.steps_per_tick * p.dt
+        self.rng = np.random.default_rng(seed)
+        pos, vel, goal, present, leader = scenarios.sample_batch(scenario, 1, self.rng)
+        self.crowd = Crowd.from_arrays(pos, vel, goal, present, leader)
+        n_slots = present.shape[1]
+        self.ids = np.zeros(n_slots, np.uint32)
+        self.next_id = 1
+        for slot in np.flatnonzero(present[0]):
+            self.ids[slot] = self._new_id()
+        self.time = 0.0
+        # Neighbour sets of the last observed window (one per tick), for the direct/indirect rule.
+        ticks_per_frame = max(1, int(round(p.frame_dt / self.tick)))
+        self.recent_neighbours = deque(maxlen=OBS_FRAMES * ticks_per_frame)
+        self.replaced = 0
+
+    def _new_id(self) -> int:
+        i = self.next_id
+        self.next_id = self.next_id % 0xFFFFFFFE + 1      # ids 1 .. 2^32 - 2; 2^32 - 1 is the robot's
+        return i
+
+    @property
+    def present(self) -> np.ndarray:
+        return self.crowd.present[0]
+
+    def tracks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """ids (n,), positions (n, 2), velocities (n, 2) of the present agents."""
+        m = self.present
+        return self.ids[m].copy(), self.crowd.pos[0, m].copy(), self.crowd.vel[0, m].copy()
+
+    def step(self) -> None:
+        """Advance one tick, then replace the walkers that arrived."""
+        p = replace(self.p, steps_per_frame=self.steps_per_tick)
+        _, nbrs = rollout(self.crowd, 1, p)
+        self.recent_neighbours.append(nbrs[0, :, 0])
+        self.time += self.tick
+        self._replace_arrivals()
+
+    def _replace_arrivals(self) -> None:
+        c = self.crowd
+        dist = np.linalg.norm(c.pos[0] - c.goal[0], axis=-1)
+        done = self.present & (c.leader[0] < 0) & ((dist < ARRIVED) | (np.linalg.norm(c.pos[0], axis=-1) > WORLD_LIMIT))
+        for slot in np.flatnonzero(done):
+            c.remove(np.array([slot]))
+            self._spawn(slot)
+
+    def _spawn(self, slot: int) -> None:
+        c = self.crowd
+        others = c.pos[0, self.present]
+        for _ in range(20):
+            lay = scenarios.SAMPLERS[self.scenario](self.rng)
+            walkers = np.flatnonzero(lay.leader < 0)
+            k = int(self.rng.choice(walkers))
+            start = lay.pos[k]
+            if len(others) == 0 or np.linalg.norm(others - start, axis=-1).min() >= SPAWN_CLEARANCE:
+                break
+        else:
+            return          # no free start this tick; the slot stays empty and is retried at the next arrival
+        heading = lay.goal[k] - start
+        c.pos[0, slot], c.goal[0, slot] = start, lay.goal[k]
+        c.vel[0, slot] = heading / max(np.linalg.norm(heading), 1e-9)
+        c.present[0, slot], c.leader[0, slot] = True, -1
+        c.last_seen[0, slot, :] = NEVER
+        c.last_seen[0, :, slot] = NEVER
+        for past in self.recent_neighbours:
+            past[slot, :] = False
+            past[:, slot] = False
+        self.ids[slot] = self._new_id()
+        self.replaced += 1
+
+    def snapshot(self) -> "Snapshot":
+        """A copy of the present state, for labelling while the crowd goes on."""
+        direct = np.zeros(self.present.shape * 2, bool)
+        for past in self.recent_neighbours:
+            direct |= past
+        return Snapshot(self.crowd.copy(), self.ids.copy(), direct, self.p)
+
+    def ground_truth(self) -> GroundTruth:
+        return self.snapshot().ground_truth()
+
+
+@dataclass
+class Snapshot:
+    crowd: Crowd
+    ids: np.ndarray
+    seen_recently: np.ndarray   # (N, N) j in i's neighbour set during the observed window
+    p: SimParams
+
+    def ground_truth(self) -> GroundTruth:
+        """True effects of removing each present agent now, on every other, over the next 12 frames."""
+        slots = np.flatnonzero(self.crowd.present[0])
+        n = len(slots)
+        variants = self.crowd.take(np.zeros(n + 1, np.int64))
+        variants.remove(np.concatenate([[-1], slots]))
+        traj, nbrs = rollout(variants, PRED_FRAMES, self.p)
+        gap = np.linalg.norm(traj[1:, slots] - traj[:1, slots], axis=-1).mean(-1)   # [j, i]
+        effects = gap.T.copy()
+        np.fill_diagonal(effects, np.nan)
+        direct = (nbrs[0].any(axis=1) | self.seen_recently)[np.ix_(slots, slots)]
+        return GroundTruth(self.ids[slots].copy(), self.crowd.pos[0, slots].copy(), effects,
+                           categorise(effects, direct))

@@ -1,0 +1,56 @@
+"""Online prediction from a stream of track frames: the path the predictor node and ``bag eval`` share.
+
+Frames go into a :class:`TrackHistory`; a window (ids, 0.4 s histories ending at the newest stamp)
+goes through :meth:`Predictor.predict`; each estimated effect gets a category by the simulator's rule
+(non-causal / ambiguous / causal by size; direct when the neighbour was in the agent's visibility-
+filtered neighbour set during the observed history, indirect otherwise).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..sim.labels import categorise
+from ..sim.visibility import neighbour_sets
+from .history import TrackHistory
+
+ROBOT_ID = 0xFFFFFFFF   # the robot's reserved agent id (odometry input)
+
+
+@dataclass
+class Window:
+    stamp: float
+    ids: np.ndarray        # (n,)
+    history: np.ndarray    # (n, 8, 2), NaN where not observed
+
+
+@dataclass
+class FrameResult:
+    stamp: float
+    ids: np.ndarray
+    positions: np.ndarray          # (n, 2) at the stamp
+    forecasts: np.ndarray          # (n, 12, 2)
+    effects: np.ndarray | None     # (n, n) [i, j], NaN diagonal
+    category: np.ndarray | None    # (n, n) uint8
+
+
+class OnlinePredictor:
+    def __init__(self, predictor, effects: bool = True, history: TrackHistory | None = None):
+        self.predictor, self.effects = predictor, effects
+        self.history = history or TrackHistory()
+
+    def add(self, stamp: float, ids, positions) -> Window:
+        """Add a frame (raises FrameError, changing nothing) and return the window ending at it."""
+        self.history.update(stamp, ids, positions)
+        ids, hist = self.history.window()
+        return Window(stamp, ids, hist)
+
+    def predict(self, window: Window) -> FrameResult:
+        out = self.predictor.predict(window.history, effects=self.effects)
+        category = None
+        if out.effects is not None:
+            direct = neighbour_sets(window.history).any(axis=1)
+            category = categorise(out.effects, direct)
+        return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, out.effects,
+                           category)

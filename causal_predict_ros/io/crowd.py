@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.autobots import PRED
+from ..sim.params import PRED_FRAMES as PRED
 from . import table
 
 STEP_DT = 0.4   # s between forecast steps

@@ -1,0 +1,89 @@
+"""Real nodes over real DDS for the tests: node processes on the loopback profile, and a probe node.
+
+Every test run gets a random ROS_DOMAIN_ID; waiting is always for something to happen (a peer
+discovered, a message arrived), with a generous deadline, never a fixed sleep.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+WAIT = 60.0   # s: the deadline for anything to happen on a loaded CI machine
+
+
+class NodeProcess:
+    def __init__(self, module: str, env: dict, remap: dict | None = None, **params):
+        args = [sys.executable, "-m", f"causal_predict_ros.nodes.{module}", "--ros-args"]
+        for old, new in (remap or {}).items():
+            args += ["-r", f"{old}:={new}"]
+        for k, v in params.items():
+            args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
+        self.proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        return self.proc.returncode
+
+    def finish(self, timeout: float = WAIT) -> tuple[int, str]:
+        """Wait for the process to exit by itself: (status, stderr)."""
+        _, err = self.proc.communicate(timeout=timeout)
+        return self.proc.returncode, err
+
+
+class Probe:
+    """A node in the test process that records what it hears and publishes what a test sends."""
+
+    def __init__(self):
+        self.node = rclpy.create_node("test_probe")
+        self.lock = threading.Lock()
+        self.heard: dict[str, list] = {}
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def listen(self, topic: str, kind) -> list:
+        with self.lock:
+            if topic not in self.heard:
+                self.heard[topic] = []
+                self.node.create_subscription(kind, topic, lambda m, t=topic: self._record(t, m), 50)
+        return self.heard[topic]
+
+    def _record(self, topic, msg):
+        with self.lock:
+            self.heard[topic].append((time.monotonic(), msg))
+
+    def messages(self, topic: str) -> list:
+        with self.lock:
+            return [m for _, m in self.heard.get(topic, [])]
+
+    def clear(self, topic: str) -> None:
+        with self.lock:
+            self.heard[topic].clear()
+
+    def wait_until(self, condition, what: str, timeout: float = WAIT) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return
+            time.sleep(0.05)
+        raise AssertionError(f"timed out waiting for {what}")
+
+    def wait_for_subscriber(self, publisher, timeout: float = WAIT) -> None:
+        self.wait_until(lambda: publisher.get_subscription_count() > 0, f"a subscriber of {publisher.topic_name}",
+                        timeout)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()

@@ -1,0 +1,46 @@
+"""The simulator node's continuous crowd and its present-removal ground truth."""
+import numpy as np
+import pytest
+
+from causal_predict_ros.sim.engine import rollout
+from causal_predict_ros.sim.live import LiveCrowd
+from causal_predict_ros.sim.params import PRED_FRAMES, SimParams
+
+
+def test_arrivals_are_replaced_with_new_ids_so_the_crowd_never_empties():
+    live = LiveCrowd("open_area", seed=1, tick=0.1)
+    start = live.present.sum()
+    seen_ids = set(live.tracks()[0].tolist())
+    for _ in range(900):                                   # 90 s: every first walker has arrived
+        live.step()
+        ids = live.tracks()[0]
+        assert len(set(ids.tolist())) == len(ids)
+        seen_ids |= set(ids.tolist())
+        assert live.present.sum() >= start - 2
+    assert live.replaced >= start
+    assert len(seen_ids) == start + live.replaced           # a replacement never reuses an id
+    assert abs(live.time - 90.0) < 1e-6
+
+
+def test_ground_truth_equals_resimulating_without_each_agent():
+    live = LiveCrowd("open_area", seed=2, tick=0.1)
+    for _ in range(40):
+        live.step()
+    gt = live.ground_truth()
+    slots = np.flatnonzero(live.present)
+    factual, _ = rollout(live.crowd.copy(), PRED_FRAMES, SimParams())
+    for col, j in enumerate(slots[:4]):
+        variant = live.crowd.copy()
+        variant.remove(np.array([j]))
+        cf, _ = rollout(variant, PRED_FRAMES, SimParams())
+        expect = np.linalg.norm(cf[0, slots] - factual[0, slots], axis=-1).mean(-1)
+        others = np.arange(len(slots)) != col
+        np.testing.assert_allclose(gt.effects[others, col], expect[others], atol=1e-9)
+    assert np.isnan(np.diag(gt.effects)).all()
+    assert (gt.category[np.nan_to_num(gt.effects) >= 0.1] >= 2).all()
+    np.testing.assert_array_equal(gt.ids, live.tracks()[0])
+
+
+def test_unknown_scenario_is_a_clear_error():
+    with pytest.raises(ValueError, match="unknown scenario"):
+        LiveCrowd("mall", seed=0)

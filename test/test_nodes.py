@@ -1,0 +1,235 @@
+"""simulator_node and predictor_node as processes over Fast DDS on loopback: message contracts, stamps,
+rates, parameter validation, recovery when the simulator restarts, malformed input."""
+import os
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from causal_predict_ros.dds import loopback_env
+
+ENV = loopback_env()
+os.environ.update(ENV)     # the probe (this process) joins the same domain on the same profile
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import Pose, PoseArray  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from causal_predict_ros.io import crowd, table  # noqa: E402
+from causal_predict_ros.nodes.common import to_sec, to_time  # noqa: E402
+from causal_predict_ros.tracking.online import ROBOT_ID  # noqa: E402
+from ros_probe import NodeProcess, Probe  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def probe():
+    rclpy.init()
+    p = Probe()
+    yield p
+    p.close()
+    rclpy.try_shutdown()
+
+
+def _diagnostic(probe, node_name):
+    for msg in reversed(probe.messages("/diagnostics")):
+        for status in msg.status:
+            if status.name == node_name:
+                return {kv.key: kv.value for kv in status.values}
+    return None
+
+
+def _fields(msg):
+    return [(f.name, f.datatype) for f in msg.fields]
+
+
+def test_simulator_and_predictor_contracts_stamps_rates_and_restart(probe):
+    for topic, kind in (("/crowd/tracks", PointCloud2), ("/crowd/forecasts", PointCloud2),
+                        ("/crowd/causal_effects", PointCloud2), ("/crowd/causal_effects_gt", PointCloud2),
+                        ("/crowd/markers", MarkerArray), ("/diagnostics", DiagnosticArray)):
+        probe.listen(topic, kind)
+    sim = NodeProcess("simulator_node", ENV, rate_hz=10.0, seed=3)
+    pred = NodeProcess("predictor_node", ENV, model="synthetic_ranking")
+    try:
+        probe.wait_until(lambda: len(probe.messages("/crowd/causal_effects")) >= 5
+                         and len(probe.messages("/crowd/causal_effects_gt")) >= 3, "effects and ground truth")
+        tracks = probe.messages("/crowd/tracks")
+        t0 = tracks[0]
+        assert _fields(t0) == [(n, c) for n, c in table.TRACKS]
+        assert (t0.height, t0.is_bigendian, t0.header.frame_id) == (1, False, "map")
+        stamps = np.array([to_sec(m.header.stamp) for m in tracks])
+        assert abs(np.median(np.diff(stamps)) - 0.1) < 0.02          # rate_hz 10 in stamps
+        by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): crowd.read_tracks(m)[0] for m in tracks}
+        for f in probe.messages("/crowd/forecasts"):
+            key = (f.header.stamp.sec, f.header.stamp.nanosec)
+            assert key in by_stamp                                     # the stamp of its tracks
+            c = table.unpack(f, table.FORECASTS)
+            assert set(c["id"]) <= set(by_stamp[key])
+            assert set(c["step"]) <= set(range(1, 13))
+            np.testing.assert_allclose(c["t"], c["step"] * 0.4, rtol=1e-6)
+        for e in probe.messages("/crowd/causal_effects") + probe.messages("/crowd/causal_effects_gt"):
+            assert _fields(e) == [(n, c) for n, c in table.EFFECTS]
+            assert (e.header.stamp.sec, e.header.stamp.nanosec) in by_stamp
+            c = table.unpack(e, table.EFFECTS)
+            assert (c["agent_id"] != c["neighbor_id"]).all() and (c["effect"] >= 0).all()
+            assert set(c["category"]) <= {0, 1, 2, 3}
+        namespaces = {m.ns for msg in probe.messages("/crowd/markers") for m in msg.markers}
+        assert {"tracks", "forecasts"} <= namespaces
+        assert all(m.lifetime.sec == 0 and m.lifetime.nanosec == 0
+                   for msg in probe.messages("/crowd/markers") for m in msg.markers)
+        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("latency_p50_ms", "") != "",
+                         "predictor diagnostics")
+        diag = _diagnostic(probe, "predictor_node")
+        assert {"input_rate_hz", "agents", "frames_skipped", "frames_rejected", "latency_p95_ms"} <= set(diag)
+        assert diag["frames_rejected"] == "0"
+
+        # The simulator restarts, driving /clock from zero: time jumps back, the predictor resets and goes on.
+        sim.stop()
+        probe.clear("/crowd/forecasts")
+        sim = NodeProcess("simulator_node", ENV, rate_hz=10.0, seed=4, publish_clock=True, real_time_factor=2.0)
+        probe.wait_until(lambda: any(to_sec(m.header.stamp) < 1000 for m in probe.messages("/crowd/forecasts")),
+                         "forecasts in the restarted simulator's time")
+        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("history_resets") == "1",
+                         "the predictor's history reset")
+    finally:
+        assert sim.stop() == 0 and pred.stop() == 0          # clean shutdown on SIGTERM
+
+
+def _cloud(stamp, ids, pos):
+    cols = crowd.tracks_columns(ids, pos, np.zeros((len(ids), 2)))
+    return table.to_message(table.pack(table.TRACKS, cols), PointCloud2, PointField,
+                            Header(stamp=to_time(stamp), frame_id="map"))
+
+
+def _walkers(t, n=4):
+    return np.arange(1, n + 1), np.stack([np.arange(n) * 2.0 + t, np.full(n, 0.5 * t)], -1)
+
+
+def test_predictor_rejects_and_counts_malformed_frames_and_keeps_serving(probe):
+    probe.listen("/crowd/forecasts", PointCloud2)
+    probe.listen("/diagnostics", DiagnosticArray)
+    pred = NodeProcess("predictor_node", ENV, model="synthetic_ranking", effects=False)
+    pub = probe.node.create_publisher(PointCloud2, "/crowd/tracks", 10)
+    try:
+        probe.wait_for_subscriber(pub)
+        probe.clear("/crowd/forecasts")
+        t = 5000.0
+        bad = 0
+
+        def send_valid():
+            nonlocal t
+            t += 0.1
+            pub.publish(_cloud(t, *_walkers(t)))
+
+        def nan_frame():
+            ids, pos = _walkers(t + 0.05)
+            pos[1, 0] = np.nan
+            return _cloud(t + 0.05, ids, pos)
+
+        def duplicate_ids():
+            ids, pos = _walkers(t + 0.05)
+            ids[2] = ids[1]
+            return _cloud(t + 0.05, ids, pos)
+
+        def truncated():
+            m = _cloud(t + 0.05, *_walkers(t + 0.05))
+            m.data = bytes(m.data)[:-7]
+            return m
+
+        def missing_field():
+            m = _cloud(t + 0.05, *_walkers(t + 0.05))
+            m.fields = [f for f in m.fields if f.name != "id"]
+            return m
+
+        def backwards():
+            return _cloud(t - 0.3, *_walkers(t - 0.3))
+
+        # Discovery completes on each side in its own time: send until the predictor answers.
+        def answered():
+            send_valid()
+            time.sleep(0.05)
+            return any(to_sec(m.header.stamp) > 5000 for m in probe.messages("/crowd/forecasts"))
+        probe.wait_until(answered, "the predictor's first forecast")
+        for make in (nan_frame, duplicate_ids, truncated, missing_field, backwards):
+            for _ in range(3):
+                send_valid()
+            pub.publish(make())
+            bad += 1
+            probe.wait_until(lambda: probe.messages("/crowd/forecasts")
+                             and to_sec(probe.messages("/crowd/forecasts")[-1].header.stamp) >= t - 1e-6,
+                             f"a forecast after {make.__name__}")
+        pub.publish(_cloud(t + 0.1, [], np.zeros((0, 2))))        # an empty frame is valid: nobody around
+        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("frames_rejected") == str(bad),
+                         f"{bad} rejected frames in the diagnostics")
+        last = probe.messages("/crowd/forecasts")[-1]
+        assert set(table.unpack(last, table.FORECASTS)["id"]) <= {1, 2, 3, 4}
+    finally:
+        assert pred.stop() == 0
+
+
+def test_posearray_input_is_associated_and_the_robot_becomes_an_agent(probe):
+    probe.listen("/crowd/causal_effects", PointCloud2)
+    pred = NodeProcess("predictor_node", ENV, remap={"/crowd/tracks": "/people/poses"}, model="synthetic_ranking",
+                       input="posearray", robot_odom_topic="/robot/odom")
+    poses = probe.node.create_publisher(PoseArray, "/people/poses", 10)
+    odom = probe.node.create_publisher(Odometry, "/robot/odom", 10)
+    try:
+        probe.wait_for_subscriber(poses)
+        probe.wait_for_subscriber(odom)
+        probe.clear("/crowd/causal_effects")
+        t = 7000.0
+        for k in range(40):
+            t += 0.1
+            header = Header(stamp=to_time(t), frame_id="map")
+            o = Odometry(header=header)
+            o.pose.pose.position.x, o.pose.pose.position.y = 1.0 + 0.1 * k, -1.0
+            odom.publish(o)
+            _, pos = _walkers(t)
+            order = np.roll(np.arange(len(pos)), k)                    # detections in a new order each frame
+            msg = PoseArray(header=header)
+            for x, y in pos[order]:
+                pose = Pose()
+                pose.position.x, pose.position.y = float(x), float(y)
+                msg.poses.append(pose)
+            poses.publish(msg)
+            time.sleep(0.02)   # pacing a 10 Hz sensor (not a wait for a result)
+        probe.wait_until(lambda: any(to_sec(m.header.stamp) > 7003.0 for m in probe.messages("/crowd/causal_effects")),
+                         "effects from pose arrays")
+        last = table.unpack(probe.messages("/crowd/causal_effects")[-1], table.EFFECTS)
+        ids = set(last["agent_id"]) - {ROBOT_ID}
+        assert len(ids) == 4                                  # the same four walkers, whatever the order
+        assert ROBOT_ID in set(last["neighbor_id"])           # the robot's effect on people is estimated
+    finally:
+        assert pred.stop() == 0
+
+
+@pytest.mark.parametrize("module, params, message", [
+    ("simulator_node", {"scenario": "mall"}, "scenario must be one of"),
+    ("simulator_node", {"rate_hz": 500.0}, "rate_hz"),
+    ("predictor_node", {"input": "laserscan"}, "input must be one of"),
+    ("predictor_node", {"model": "/nonexistent/model.pt"}, "no such model file"),
+])
+def test_bad_parameters_are_one_line_errors(module, params, message):
+    code, err = NodeProcess(module, ENV, **params).finish()
+    assert code == 2
+    assert message in err and len([line for line in err.splitlines() if "error" in line]) == 1
+
+
+def test_node_sockets_stay_on_loopback(probe):
+    sim = NodeProcess("simulator_node", ENV)
+    try:
+        probe.listen("/crowd/tracks", PointCloud2)
+        n = len(probe.messages("/crowd/tracks"))
+        probe.wait_until(lambda: len(probe.messages("/crowd/tracks")) > n + 5, "tracks from the simulator")
+        out = subprocess.run(["ss", "-uanp"], capture_output=True, text=True).stdout
+        mine = [line for line in out.splitlines() if f"pid={sim.proc.pid}," in line]
+        assert mine, "the simulator has UDP sockets"
+        for line in mine:
+            local = line.split()[3]
+            assert local.startswith("127.0.0.1:"), line
+    finally:
+        sim.stop()

@@ -12,6 +12,7 @@ temperature: 0.2
 cf_per_scene: 4          # counterfactuals per scene (always one non-causal and one causal where present)
 seed: 0
 threads: 1
+late_start_prob: 0.3      # a third of the neighbours are tracks that began late (live trackers do that)
 # Social attention links agents within 5 m (the simulator's neighbour range) in the first encoder layer and
 # 2 m in the second, which keeps a removal's influence local (see causal_predict_ros/model/autobots.py).
 model:

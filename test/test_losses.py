@@ -1,4 +1,5 @@
 """The regularisers' edge cases: the ranking sign, and scenes without pairs contributing exactly zero."""
+import numpy as np
 import torch
 
 from causal_predict_ros.train.losses import contrastive_loss, cosine_distance, ranking_loss
@@ -57,3 +58,15 @@ def test_contrastive_prefers_non_causal_close_and_causal_far():
     assert contrastive_loss(anchor, torch.stack([close, away])[None], ambiguous_only, valid).item() == 0.0
     no_causal = torch.tensor([[0.0, 0.01]])
     assert contrastive_loss(anchor, torch.stack([close, away])[None], no_causal, valid).item() == 0.0
+
+
+def test_late_starts_hide_a_prefix_of_neighbours_never_the_ego():
+    from causal_predict_ros.train.loop import late_starts
+    rng = np.random.default_rng(0)
+    hidden = late_starts((500, 6), 0.3, rng)
+    assert not hidden[:, 0].any()
+    # hidden steps are a prefix, at least one step stays observed
+    assert (np.diff(hidden.astype(int), axis=-1) <= 0).all() and not hidden[..., -1].any()
+    share = hidden[:, 1:].any(-1).mean()
+    assert 0.25 < share < 0.35
+    assert not late_starts((10, 6), 0.0, rng).any()

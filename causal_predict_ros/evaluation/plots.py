@@ -109,3 +109,46 @@ def forecast_scenes(past, future, forecasts, path: Path, title: str = "", column
     out = _save(fig, path)
     plt.close(fig)
     return out
+
+
+def online_summary(summary: dict, scene, effect_pairs, latency_ms, path: Path, title: str = "") -> Path:
+    """The demo's picture: the newest forecasts on the crowd, estimated against true effects, latency."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.4))
+    ax = axes[0]
+    if scene is not None:
+        ids, pos, forecasts = scene
+        ax.scatter(pos[:, 0], pos[:, 1], s=25, c="tab:blue", label="tracks")
+        for i, f in forecasts.items():
+            ax.plot(f[:, 0], f[:, 1], "-", c="tab:green", lw=1)
+        ax.plot([], [], "-", c="tab:green", label="forecasts (4.8 s)")
+        ax.set_aspect("equal")
+        ax.legend(loc="upper right", fontsize=8)
+    ax.set_title("last frame")
+    ax = axes[1]
+    if len(effect_pairs):
+        est, true, cat = (np.array(v) for v in zip(*effect_pairs))
+        for code, name, colour in ((0, "non-causal", "tab:gray"), (DIRECT_CAUSAL, "direct", "tab:red"),
+                                   (INDIRECT_CAUSAL, "indirect", "tab:orange")):
+            m = cat == code
+            ax.scatter(true[m], est[m], s=3, alpha=0.3, c=colour, label=name)
+        top = float(np.percentile(np.concatenate([true, est]), 99.5))
+        ax.plot([0, top], [0, top], "k--", lw=1)
+        ax.legend(fontsize=8)
+    ax.set(xlabel="true effect (m)", ylabel="estimated effect (m)",
+           title=f"online ACE {summary['ace']:.3f} m" if summary.get("ace") is not None else "online ACE")
+    ax = axes[2]
+    if len(latency_ms):
+        ax.hist(latency_ms, bins=40, color="tab:purple")
+        ax.axvline(np.percentile(latency_ms, 50), c="k", ls="--", label="p50")
+        ax.axvline(np.percentile(latency_ms, 95), c="k", ls=":", label="p95")
+        ax.legend(fontsize=8)
+    ade = summary.get("ade")
+    cv = summary.get("cv_ade")
+    ax.set(xlabel="tracks -> forecasts (ms)", ylabel="frames",
+           title="latency" + (f"; ADE {ade:.2f} m (CV {cv:.2f} m)" if ade is not None and cv is not None else ""))
+    fig.suptitle(title)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out

@@ -32,6 +32,7 @@ class TrainConfig:
     margin: float = 0.001
     pair_min_gap: float = 0.2
     pair_max_gap: float = 0.5
+    late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
     max_train_scenes: int | None = None
     val_scenes: int = 500
     select_on: str = "ade"                # validation metric that picks best.pt: ade or ace
@@ -56,6 +57,8 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight"):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) <= 0:
             raise ConfigError(f"{name} must be a positive number, not {getattr(cfg, name)!r}")
+    if not isinstance(cfg.late_start_prob, (int, float)) or not 0 <= cfg.late_start_prob <= 1:
+        raise ConfigError(f"late_start_prob must be between 0 and 1, not {cfg.late_start_prob!r}")
     return cfg
 
 

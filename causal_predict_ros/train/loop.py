@@ -18,7 +18,7 @@ from .. import distributed
 from ..evaluation.metrics import evaluate
 from ..files import write_json
 from ..model import checkpoint
-from ..model.autobots import Forecaster
+from ..model.autobots import OBS, Forecaster
 from ..model.predictor import Predictor
 from . import losses
 from .config import TrainConfig
@@ -28,12 +28,27 @@ METRIC_FIELDS = ["epoch", "loss", "pred_loss", "reg_loss", "train_ade", "val_ade
                  "val_ace_nc", "val_ace_dc", "val_ace_ic", "scenes_per_s", "epoch_s", "lr"]
 
 
-def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, rng, generator):
+def late_starts(shape, prob: float, rng) -> np.ndarray:
+    """(B, N, 8) bool: history steps to hide. Each neighbour (never the ego) is, with probability
+    ``prob``, a track that began late: its first 1-7 observed steps are hidden. Live trackers start
+    tracks mid-scene all the time; the simulator's scenes never do."""
+    B, N = shape
+    late = rng.random((B, N)) < prob
+    late[:, EGO] = False
+    first = rng.integers(1, OBS, size=(B, N))
+    return late[..., None] & (np.arange(OBS) < first[..., None])
+
+
+def _hide(past: np.ndarray, hidden: np.ndarray) -> np.ndarray:
+    return np.where(hidden[..., None], np.nan, past).astype(np.float32)
+
+
+def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden, rng, generator):
     """The contrastive or ranking loss over the ego's embeddings in factual and counterfactual scenes."""
     rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
     if rows.size == 0:
         return memory.sum() * 0.0
-    past, valid = to_tensors(scenes.cf[idx[rows], agents, :, :8].astype(np.float32))
+    past, valid = to_tensors(_hide(scenes.cf[idx[rows], agents, :, :OBS], hidden[rows]))
     cf_memory = model.encode(past, valid)[0][:, 0, EGO]                      # (M, T, d)
     anchor = model.embedding(memory[:, 0, EGO])                               # (B, p)
     cf_emb = model.embedding(cf_memory)                                       # (M, p)
@@ -71,7 +86,8 @@ class TrainingObjective(torch.nn.Module):
 
     def forward(self, scenes: SceneSet, idx, rng, generator):
         model, cfg = self.model, self.cfg
-        past, valid = to_tensors(scenes.past[idx])
+        hidden = late_starts(scenes.present[idx].shape, cfg.late_start_prob, rng)
+        past, valid = to_tensors(_hide(scenes.past[idx], hidden))
         future = torch.from_numpy(scenes.future[idx])
         target = torch.from_numpy(scenes.present[idx] & np.isfinite(scenes.future[idx]).all((-1, -2)))
         out = model(past, valid)
@@ -81,13 +97,13 @@ class TrainingObjective(torch.nn.Module):
             rows, agents = _augment_batch(scenes, idx, rng)
             if rows.size:
                 cf = scenes.cf[idx[rows], agents].astype(np.float32)               # (M, N, 20, 2)
-                cf_past, cf_valid = to_tensors(cf[:, :, :8])
+                cf_past, cf_valid = to_tensors(_hide(cf[:, :, :OBS], hidden[rows]))
                 cf_target = torch.from_numpy(np.isfinite(cf[:, :, 8:]).all((-1, -2)))
                 aug, _ = losses.prediction_loss(model(cf_past, cf_valid), torch.from_numpy(cf[:, :, 8:]), cf_target,
                                                 cfg.ade_fde_weight)
                 pred = (pred + aug) / 2
         elif cfg.method in ("contrastive", "ranking"):
-            reg = _regulariser(model, cfg, scenes, idx, out["memory"], rng, generator)
+            reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator)
         return pred + cfg.regulariser_weight * reg, pred, reg, stats
 
 

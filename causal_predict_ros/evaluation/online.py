@@ -1,0 +1,107 @@
+"""Scoring a live (or replayed) run from its topics: forecast ADE/FDE against the tracks that came later,
+a constant-velocity reference on the same agents, and the online causal error against ground truth.
+
+Everything is keyed by header stamps, so a run at any speed (``real_time_factor``, a bag replay)
+scores the same. A forecast is scored when the agent's track exists at all 12 future steps.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..sim.params import PRED_FRAMES
+
+STEP = 0.4          # s between forecast steps
+MATCH_MS = 51       # a track frame within this of a forecast step's time stands for it
+OFFSETS = sorted(range(-MATCH_MS, MATCH_MS + 1), key=abs)
+
+
+def _key(stamp: float) -> int:
+    return int(round(stamp * 1000))   # ms, to look frames up by stamp
+
+
+class OnlineScorer:
+    def __init__(self):
+        self.tracks: dict[int, dict[int, np.ndarray]] = {}     # ms -> id -> (2,)
+        self.pending: list[tuple[float, dict]] = []             # forecasts waiting for their future
+        self.ade, self.fde, self.cv_ade, self.cv_fde = [], [], [], []
+        self.effects: dict[int, dict] = {}
+        self.truth: dict[int, dict] = {}
+        self.effect_pairs: list[tuple[float, float, int]] = []  # (estimated, true, true category)
+
+    def _at(self, stamp: float) -> dict | None:
+        k = _key(stamp)
+        for dk in OFFSETS:
+            if k + dk in self.tracks:
+                return self.tracks[k + dk]
+        return None
+
+    def add_tracks(self, stamp: float, ids, positions) -> None:
+        self.tracks[_key(stamp)] = {int(i): np.asarray(p, float) for i, p in zip(ids, positions)}
+        self._score_ready(stamp)
+
+    def add_forecasts(self, stamp: float, forecasts: dict) -> None:
+        self.pending.append((stamp, forecasts))
+
+    def _score_ready(self, now: float) -> None:
+        horizon = PRED_FRAMES * STEP
+        keep = []
+        for stamp, forecasts in self.pending:
+            if now < stamp + horizon - 1e-6:
+                keep.append((stamp, forecasts))
+                continue
+            future = [self._at(stamp + STEP * (k + 1)) for k in range(PRED_FRAMES)]
+            present, before = self._at(stamp), self._at(stamp - STEP)
+            if any(f is None for f in future) or present is None:
+                continue
+            for i, f in forecasts.items():
+                if not all(i in fr for fr in future) or not np.isfinite(f).all():
+                    continue
+                truth = np.stack([fr[i] for fr in future])
+                d = np.linalg.norm(f - truth, axis=-1)
+                self.ade.append(d.mean())
+                self.fde.append(d[-1])
+                if before is not None and i in before and i in present:
+                    v = present[i] - before[i]
+                    cv = present[i] + v * np.arange(1, PRED_FRAMES + 1)[:, None]
+                    dc = np.linalg.norm(cv - truth, axis=-1)
+                    self.cv_ade.append(dc.mean())
+                    self.cv_fde.append(dc[-1])
+        self.pending = keep
+        oldest = _key(now - horizon - 2 * STEP)
+        for k in [k for k in self.tracks if k < oldest]:
+            del self.tracks[k]
+
+    def add_effects(self, stamp: float, effects: dict) -> None:
+        self._pair(_key(stamp), effects, None)
+
+    def add_truth(self, stamp: float, truth: dict) -> None:
+        self._pair(_key(stamp), None, truth)
+
+    def _pair(self, k: int, effects, truth) -> None:
+        if effects is not None:
+            self.effects[k] = effects
+        if truth is not None:
+            self.truth[k] = truth
+        if k in self.effects and k in self.truth:
+            est, gt = self.effects.pop(k), self.truth.pop(k)
+            for pair, (true_effect, category) in gt.items():
+                if pair in est:
+                    self.effect_pairs.append((est[pair][0], true_effect, category))
+        for store in (self.effects, self.truth):
+            for old in [o for o in store if o < k - 20_000]:
+                del store[old]
+
+    def summary(self) -> dict:
+        def mean(v):
+            return float(np.mean(v)) if len(v) else None
+        out = {"scored": len(self.ade), "ade": mean(self.ade), "fde": mean(self.fde),
+               "cv_ade": mean(self.cv_ade), "cv_fde": mean(self.cv_fde), "effect_pairs": len(self.effect_pairs)}
+        if self.effect_pairs:
+            est, true, cat = (np.array(v) for v in zip(*self.effect_pairs))
+            err = np.abs(est - true)
+            out["ace"] = float(err.mean())
+            for code, name in ((0, "ace_nc"), (2, "ace_dc"), (3, "ace_ic")):
+                out[name] = float(err[cat == code].mean()) if (cat == code).any() else None
+        else:
+            out.update(ace=None, ace_nc=None, ace_dc=None, ace_ic=None)
+        return out

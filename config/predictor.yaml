@@ -1,0 +1,11 @@
+# predictor_node parameters (README.md, "Nodes"); used by launch/demo.launch.py.
+predictor_node:
+  ros__parameters:
+    model: synthetic_ranking  # a path, or the name of a shipped model in models/
+    input: pointcloud2        # pointcloud2, markerarray, posearray
+    robot_odom_topic: ""      # nav_msgs/Odometry of the robot; empty for none
+    frame_id: map
+    effects: true             # estimate every neighbour's causal effect
+    threads: 2                # torch intra-op threads
+    max_gap: 1.0              # s, longest gap interpolated inside a track
+    forget_after: 2.0         # s, a track unseen this long starts afresh

@@ -64,14 +64,16 @@ def test_simulator_and_predictor_contracts_stamps_rates_and_restart(probe):
         stamps = np.array([to_sec(m.header.stamp) for m in tracks])
         assert abs(np.median(np.diff(stamps)) - 0.1) < 0.02          # rate_hz 10 in stamps
         by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): crowd.read_tracks(m)[0] for m in tracks}
-        for f in probe.messages("/crowd/forecasts"):
+        # The predictor may hear the simulator before the probe does: check outputs of frames the probe heard.
+        heard = lambda m: to_sec(m.header.stamp) >= stamps[0]  # noqa: E731
+        for f in filter(heard, probe.messages("/crowd/forecasts")):
             key = (f.header.stamp.sec, f.header.stamp.nanosec)
             assert key in by_stamp                                     # the stamp of its tracks
             c = table.unpack(f, table.FORECASTS)
             assert set(c["id"]) <= set(by_stamp[key])
             assert set(c["step"]) <= set(range(1, 13))
             np.testing.assert_allclose(c["t"], c["step"] * 0.4, rtol=1e-6)
-        for e in probe.messages("/crowd/causal_effects") + probe.messages("/crowd/causal_effects_gt"):
+        for e in filter(heard, probe.messages("/crowd/causal_effects") + probe.messages("/crowd/causal_effects_gt")):
             assert _fields(e) == [(n, c) for n, c in table.EFFECTS]
             assert (e.header.stamp.sec, e.header.stamp.nanosec) in by_stamp
             c = table.unpack(e, table.EFFECTS)

@@ -1,0 +1,179 @@
+"""End-to-end latency of predictor_node over loopback DDS: tracks published -> forecasts received.
+
+For 10, 30 and 60 walkers at 10 Hz, with and without effects, this process publishes synthetic tracks
+to a predictor_node process and times each forecast against the publish time of its tracks (same
+stamp, same wall clock). It also reads the node's CPU use and memory from /proc. ``--soak S`` then runs
+simulator_node and predictor_node together for S seconds (600 for the 10-minute check) and samples both
+processes' memory, to show it stays flat.
+
+    .venv/bin/python bench/bench_nodes.py [--seconds 20] [--soak 600]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_labels import machine  # noqa: E402
+from bench_predict import crowd  # noqa: E402
+
+from causal_predict_ros.dds import loopback_env  # noqa: E402
+
+ENV = loopback_env()
+os.environ.update(ENV)
+
+import rclpy  # noqa: E402
+from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+
+from causal_predict_ros.io import crowd as tables  # noqa: E402
+from causal_predict_ros.io import table  # noqa: E402
+from causal_predict_ros.nodes.common import to_time  # noqa: E402
+
+TICKS = os.sysconf("SC_CLK_TCK")
+
+
+def node(module, **params):
+    args = [sys.executable, "-m", f"causal_predict_ros.nodes.{module}", "--ros-args"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
+    return subprocess.Popen(args, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+class Harness:
+    def __init__(self):
+        self.node = rclpy.create_node("bench_nodes")
+        self.pub = self.node.create_publisher(PointCloud2, "/crowd/tracks", 10)
+        self.sent: dict[tuple, float] = {}
+        self.latency: list[float] = []
+        self.lock = threading.Lock()
+        self.node.create_subscription(PointCloud2, "/crowd/forecasts", self.on_forecast, 10)
+        self.executor = rclpy.executors.SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        threading.Thread(target=self.executor.spin, daemon=True).start()
+
+    def on_forecast(self, msg):
+        now = time.perf_counter()
+        with self.lock:
+            sent = self.sent.pop((msg.header.stamp.sec, msg.header.stamp.nanosec), None)
+            if sent is not None:
+                self.latency.append(now - sent)
+
+    def publish(self, stamp: float, ids, pos, vel):
+        header = Header(stamp=to_time(stamp), frame_id="map")
+        msg = table.to_message(table.pack(table.TRACKS, tables.tracks_columns(ids, pos, vel)), PointCloud2, PointField,
+                               header)
+        with self.lock:
+            self.sent[(header.stamp.sec, header.stamp.nanosec)] = time.perf_counter()
+        self.pub.publish(msg)
+
+
+def walk(n: int, seconds: float, harness: Harness, rate: float = 10.0):
+    """n walkers in straight lines, at ``rate`` Hz for ``seconds``."""
+    h = crowd(n, np.random.default_rng(n))
+    pos, vel = h[:, -1], (h[:, -1] - h[:, -2]) / 0.4
+    t0 = 1_000_000.0 + time.time() % 1000
+    start = time.perf_counter()
+    k = 0
+    while time.perf_counter() - start < seconds:
+        harness.publish(t0 + k / rate, np.arange(1, n + 1), pos + vel * k / rate, vel)
+        k += 1
+        time.sleep(max(0.0, start + k / rate - time.perf_counter()))
+    return k
+
+
+def latency_run(harness: Harness, n: int, effects: bool, seconds: float) -> dict:
+    pred = node("predictor_node", effects=effects, threads=2)
+    try:
+        deadline = time.monotonic() + 120
+        while harness.pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        walk(n, 5.0, harness)                                  # warm-up: discovery, first inferences
+        with harness.lock:
+            harness.latency.clear()
+            harness.sent.clear()
+        cpu0, t0 = cpu_seconds(pred.pid), time.perf_counter()
+        frames = walk(n, seconds, harness)
+        cpu = (cpu_seconds(pred.pid) - cpu0) / (time.perf_counter() - t0)
+        time.sleep(1.0)
+        with harness.lock:
+            lat = np.array(harness.latency) * 1000
+        return {"agents": n, "effects": effects, "frames_sent": frames, "forecasts_received": len(lat),
+                "latency_p50_ms": float(np.percentile(lat, 50)), "latency_p95_ms": float(np.percentile(lat, 95)),
+                "predictor_cpu_cores": round(cpu, 3), "predictor_rss_mb": round(rss_mb(pred.pid), 1)}
+    finally:
+        pred.terminate()
+        pred.wait(30)
+
+
+def soak(seconds: float, every: float = 10.0) -> dict:
+    sim, pred = node("simulator_node", scenario="open_area"), node("predictor_node")
+    samples = []
+    try:
+        time.sleep(10.0)                                          # start-up
+        cpu0 = {p.pid: cpu_seconds(p.pid) for p in (sim, pred)}
+        start = time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            samples.append((time.perf_counter() - start, rss_mb(sim.pid), rss_mb(pred.pid)))
+            time.sleep(every)
+        wall = time.perf_counter() - start
+        cpu = {name: round((cpu_seconds(p.pid) - cpu0[p.pid]) / wall, 3) for name, p in (("simulator", sim),
+                                                                                         ("predictor", pred))}
+    finally:
+        for p in (sim, pred):
+            p.terminate()
+            p.wait(30)
+    t, s_mb, p_mb = (np.array(v) for v in zip(*samples))
+    half = len(t) // 2
+    return {"seconds": seconds, "cpu_cores": cpu,
+            "simulator_rss_mb": {"first": float(s_mb[0]), "last": float(s_mb[-1]),
+                                 "slope_mb_per_min_second_half": float(np.polyfit(t[half:], s_mb[half:], 1)[0] * 60)},
+            "predictor_rss_mb": {"first": float(p_mb[0]), "last": float(p_mb[-1]),
+                                 "slope_mb_per_min_second_half": float(np.polyfit(t[half:], p_mb[half:], 1)[0] * 60)}}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=20.0, help="measured seconds per configuration")
+    ap.add_argument("--soak", type=float, default=0.0, help="seconds of the memory run (0: skip)")
+    ap.add_argument("--out", type=Path, default=Path("docs/benchmarks/nodes.json"))
+    args = ap.parse_args()
+    rclpy.init()
+    harness = Harness()
+    rows = []
+    for n in (10, 30, 60):
+        for effects in (True, False):
+            rows.append(latency_run(harness, n, effects, args.seconds))
+            print(json.dumps(rows[-1]), flush=True)
+    result = {"machine": machine(), "input_rate_hz": 10.0, "model": "synthetic_ranking", "latency": rows}
+    if args.soak > 0:
+        result["soak"] = soak(args.soak)
+        print(json.dumps(result["soak"]), flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    harness.executor.shutdown()
+    rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

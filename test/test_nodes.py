@@ -53,7 +53,7 @@ def test_simulator_and_predictor_contracts_stamps_rates_and_restart(probe):
                         ("/crowd/markers", MarkerArray), ("/diagnostics", DiagnosticArray)):
         probe.listen(topic, kind)
     sim = NodeProcess("simulator_node", ENV, rate_hz=10.0, seed=3)
-    pred = NodeProcess("predictor_node", ENV, model="synthetic_ranking")
+    pred = NodeProcess("predictor_node", ENV, model="synthetic_ranking", use_sim_time=True)
     try:
         probe.wait_until(lambda: len(probe.messages("/crowd/causal_effects")) >= 5
                          and len(probe.messages("/crowd/causal_effects_gt")) >= 3, "effects and ground truth")
@@ -63,6 +63,8 @@ def test_simulator_and_predictor_contracts_stamps_rates_and_restart(probe):
         assert (t0.height, t0.is_bigendian, t0.header.frame_id) == (1, False, "map")
         stamps = np.array([to_sec(m.header.stamp) for m in tracks])
         assert abs(np.median(np.diff(stamps)) - 0.1) < 0.02          # rate_hz 10 in stamps
+        gt_stamps = np.array([to_sec(m.header.stamp) for m in probe.messages("/crowd/causal_effects_gt")])
+        assert abs(np.median(np.diff(gt_stamps)) - 0.4) < 0.02       # ground truth every 0.4 s
         by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): crowd.read_tracks(m)[0] for m in tracks}
         # The predictor may hear the simulator before the probe does: check outputs of frames the probe heard.
         heard = lambda m: to_sec(m.header.stamp) >= stamps[0]  # noqa: E731

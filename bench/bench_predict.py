@@ -1,6 +1,7 @@
 """Latency of ``Predictor.predict`` with the full effect matrix, against the naive loop.
 
-The naive loop runs one forward pass for the factual scene and one per removed agent (the agent's
+Both are timed in turns (interleaved), so the ratio is fair on a host whose speed drifts. The naive
+loop runs one forward pass for the factual scene and one per removed agent (the agent's
 history deleted from the input), which is what the effect definition literally asks for. Both run in
 the same process, with torch's intra-op thread count set explicitly (default 2, the robot's budget).
 
@@ -51,6 +52,20 @@ def timed(fn, repeats: int) -> np.ndarray:
     return np.array(out) * 1000
 
 
+def interleaved(fns, repeats: int) -> list[np.ndarray]:
+    """Times of each function, run in turns, so that a machine whose speed drifts (shared hosts do)
+    affects them alike and their ratio stays fair."""
+    for fn in fns:
+        fn()
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, out in zip(fns, times):
+            t = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - t)
+    return [np.array(t) * 1000 for t in times]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="models/synthetic_ranking.pt")
@@ -63,8 +78,7 @@ def main() -> None:
     rows = []
     for n in (10, 30, 60):
         h = crowd(n, rng)
-        batched = timed(lambda: predictor.predict(h), args.repeats)
-        loop = timed(lambda: naive(predictor, h), max(3, args.repeats // 5))
+        batched, loop = interleaved([lambda: predictor.predict(h), lambda: naive(predictor, h)], args.repeats)
         forecasts_only = timed(lambda: predictor.predict(h, effects=False), args.repeats)
         check = np.nanmax(np.abs(predictor.predict(h).effects - naive(predictor, h)))
         rows.append({"agents": n, "effects_median_ms": float(np.median(batched)),

@@ -192,3 +192,15 @@ def test_forecasting_one_agent_equals_its_row_of_all(predictor):
     batch = np.stack([_scene(5, seed=s) for s in range(3)])
     full = predictor.forecast(batch)
     assert np.allclose(predictor.forecast(batch, agent=2), full[:, 2], atol=1e-5)
+
+
+def test_inference_decoder_shortcut_equals_the_layers():
+    torch.manual_seed(4)
+    model = Forecaster(ModelConfig()).eval()
+    memory, pad = torch.randn(1, 2, 5, 8, 64), torch.zeros(1, 5, 8, dtype=torch.bool)
+    pad[0, 1, :3] = True
+    with torch.no_grad():
+        shortcut, _ = model.decode(memory, pad)
+        model.training = True          # the layer-by-layer path; the layers themselves stay in eval mode
+        layers, _ = model.decode(memory, pad)
+    assert (shortcut - layers).abs().max() < 1e-6

@@ -105,23 +105,42 @@ class SocialAttention(nn.Module):
         kv = nn.functional.linear(self.norm(x), self.qkv.weight[d:], self.qkv.bias[d:])
         return kv.unflatten(-1, (2, self.h, self.dh)).unbind(-3)
 
-    def forward(self, xq, kv, geo, allowed, select=None):
+    def forward(self, xq, kv, geo, allowed, select=None, rows=None):
         """xq (B, V, M, T, d) query agents; kv: keys and values (B, V or 1, N, T, h, dh) of every agent;
-        geo (B, V or 1, M, T, N, h, 1 + g) the query rows' geometry terms; allowed (B, V, M, T, N) which
-        keys each query row attends. Returns the updated query rows, or with ``select`` (B, V, M) bool
-        only the selected ones, flattened to (R, T, d)."""
-        d = self.d
+        allowed (B, V, M, T, N) which keys each query row attends; geo (B, V or 1, M, T, N, h, 1 + g) the
+        query rows' geometry terms. Returns the updated query rows, or with ``select`` (B, V, M) bool only
+        the selected ones, flattened to (R, T, d).
+
+        Sparse form (B = 1): ``rows`` (V, M) names each query row's agent and geo is the whole table
+        (N, T, N, h, 1 + g); the geometric values are then applied agent by agent instead of being
+        copied out for every row (they are the largest tensor here)."""
+        d, h = self.d, self.h
         k, v = kv
-        q = nn.functional.linear(self.norm(xq), self.qkv.weight[:d], self.qkv.bias[:d]).unflatten(-1, (self.h, -1))
-        bias, geo_val = geo[..., 0], geo[..., 1:]                   # (B,V,M,T,N,h), (B,V,M,T,N,h,g)
+        q = nn.functional.linear(self.norm(xq), self.qkv.weight[:d], self.qkv.bias[:d]).unflatten(-1, (h, -1))
+        bias = geo[..., 0] if rows is None else geo[..., 0][rows][None]        # (B, V, M, T, N, h)
         scores = torch.einsum("bvmthd,bvjthd->bvmthj", q, k) / self.dh ** 0.5 + bias.transpose(-1, -2)
         scores = scores.masked_fill(~allowed[..., None, :], float("-inf"))
         attn = torch.softmax(scores, dim=-1)
         out_v = torch.einsum("bvmthj,bvjthd->bvmthd", attn, v).flatten(-2)
-        out_g = torch.einsum("bvmthj,bvmtjhg->bvmthg", attn, geo_val).flatten(-2)
-        out = torch.cat([out_v, out_g], -1)
-        if select is not None:
-            xq, out = xq[select], out[select]
+        if rows is None:
+            out_g = torch.einsum("bvmthj,bvmtjhg->bvmthg", attn, geo[..., 1:]).flatten(-2)
+            out = torch.cat([out_v, out_g], -1)
+            if select is not None:
+                xq, out = xq[select], out[select]
+        else:
+            keep = select[0] if select is not None else torch.ones(rows.shape, dtype=torch.bool, device=rows.device)
+            agent = rows[keep]                                                # (R,) query agent of each row
+            attn = attn[0][keep]                                              # (R, T, h, N)
+            order = torch.argsort(agent, stable=True)
+            counts = torch.bincount(agent, minlength=geo.shape[0])
+            slot = torch.arange(len(agent), device=agent.device) - (torch.cumsum(counts, 0) - counts)[agent[order]]
+            by_agent = attn.new_zeros(geo.shape[0], int(counts.max()) if len(agent) else 0, *attn.shape[1:])
+            by_agent[agent[order], slot] = attn[order]
+            g = torch.einsum("isthj,itjhg->isthg", by_agent, geo[..., 1:])
+            out_g = torch.empty(len(agent), *g.shape[2:], dtype=g.dtype, device=g.device)
+            out_g[order] = g[agent[order], slot]
+            xq = xq[0][keep]
+            out = torch.cat([out_v[0][keep], out_g.flatten(-2)], -1)
         x = xq + self.drop(self.out(out))
         return x + self.ff(x)
 
@@ -256,7 +275,7 @@ class Forecaster(nn.Module):
                 query = torch.where((at >= 0)[..., None, None], temporal_rows[at.clamp(min=0)], query)
             allowed = (links[layer][0][rows] & (seen[None] & ~eye)[:, None, None]) | \
                 (rows[:, :, None, None] == every)                                       # (V, M, T, N)
-            rows_out = social(query[None], kv, geo[layer][0][rows][None], allowed[None], select=real[None])
+            rows_out = social(query[None], kv, geo[layer][0], allowed[None], select=real[None], rows=rows)
         j, i = changed.nonzero(as_tuple=True)
         effects = torch.zeros(N, N, dtype=x0.dtype, device=dev)
         if len(j):
@@ -271,7 +290,16 @@ class Forecaster(nn.Module):
         q = self.queries.expand(B * V * N, PRED, d)
         mem = memory.reshape(B * V * N, T, d)
         mask = pad[:, None].expand(B, V, N, T).reshape(B * V * N, T)
-        for layer in self.decoder:
+        layers = list(self.decoder)
+        if not self.training:
+            # The first layer's self-attention sees only the learned queries: the same for every agent,
+            # so at inference it runs once (nn.TransformerDecoderLayer's norm_first steps, unrolled).
+            first = layers.pop(0)
+            q0 = self.queries[None] + first._sa_block(first.norm1(self.queries[None]), None, None)
+            q = q0.expand(B * V * N, PRED, d)
+            q = q + first._mha_block(first.norm2(q), mem, None, mask)
+            q = q + first._ff_block(first.norm3(q))
+        for layer in layers:
             q = layer(q, mem, memory_key_padding_mask=mask)
         out = self.head(q).view(B, V, N, PRED, 4)
         return out[..., :2], torch.nn.functional.softplus(out[..., 2:]) + 1e-3

@@ -184,7 +184,7 @@ class Forecaster(nn.Module):
         # An agent with no observation at all still needs one key for its own (discarded) attention.
         pad = ~valid
         pad[..., -1] &= valid.any(-1)
-        pairs = pair_features(hist, valid, origin, rot).transpose(1, 2)    # (B, N, T, N, 7) [i, t, j]
+        pairs = pair_features(hist, valid, origin, rot).transpose(1, 2).contiguous()   # (B, N, T, N, 7) [i, t, j]
         observed = valid[:, None].expand(B, N, N, T).transpose(2, 3)       # key j observed at t
         links = []
         for layer in range(self.cfg.encoder_layers):
@@ -230,58 +230,67 @@ class Forecaster(nn.Module):
         j changes agent i only if a chain of social links (one per encoder layer, ``social_radius``)
         joins them; every other forecast is the factual one, so its effect is exactly 0 and is not
         recomputed. Equal to ``forward`` with one key-masked variant per agent (test/test_model.py).
+
+        Variant 0 is the factual scene (every agent computed), variant j + 1 removes agent j; all of
+        them go through each layer together, as flat rows in the order of ``changed.nonzero()``.
         """
         x0, pad, geo, links, origin, rot = self.inputs(hist, valid)
         _, N, T, d = x0.shape
         dev = hist.device
         seen = valid[0].any(-1)
-        eye = torch.eye(N, dtype=torch.bool, device=dev)
         every = torch.arange(N, device=dev)
-        # The factual pass, keeping each layer's temporal outputs (N, T, d) and keys and values.
-        x, factual_t, factual_kv = x0[:, None], [], []
-        for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
-            x = temporal(x[0, 0], src_key_padding_mask=pad[0])[None, None]
-            factual_t.append(x[0, 0])
-            factual_kv.append(social.keys_values(x))
-            x = social(x, factual_kv[-1], geo[layer][:, None], (links[layer] & seen)[:, None] | eye[:, None])
-        mu_factual, _ = self.decode(x, pad)
-        # Variant j removes agent j. changed[j, i]: agent i's state differs from the factual one; the
-        # changed rows' states are kept flat, in the order of changed.nonzero().
-        changed = torch.zeros(N, N, dtype=torch.bool, device=dev)
+        removed = torch.cat([torch.zeros(1, N, dtype=torch.bool, device=dev), torch.eye(N, dtype=torch.bool,
+                                                                                       device=dev)])   # (V, N)
+        V = N + 1
+        keep = seen[None] & ~removed
+        changed = torch.zeros(V, N, dtype=torch.bool, device=dev)
+        changed[0] = seen
         rows_out = None
         for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
-            kv = factual_kv[layer]
-            temporal_rows = None
-            if changed.any():
-                j, i = changed.nonzero(as_tuple=True)
-                temporal_rows = temporal(rows_out, src_key_padding_mask=pad[0, i])
-                kv = [t[0].expand(N, N, T, *t.shape[-2:]).clone() for t in kv]
-                for t, rows in zip(kv, social.keys_values(temporal_rows)):
-                    t[j, i] = rows
+            if layer == 0:
+                # The first temporal layer sees one agent at a time: the same in every variant.
+                base = temporal(x0[0], src_key_padding_mask=pad[0])                     # (N, T, d)
+                kv = social.keys_values(base[None, None])
+                state = None
+            else:
+                v, i = changed.nonzero(as_tuple=True)
+                state = temporal(rows_out, src_key_padding_mask=pad[0, i])              # (R, T, d)
+                base = torch.zeros(N, T, d, dtype=state.dtype, device=dev)
+                base[i[v == 0]] = state[v == 0]                                         # the factual states
+                kv = [t.expand(V, *t.shape[1:]).clone() for t in social.keys_values(base[None])]
+                for t, rows in zip(kv, social.keys_values(state)):
+                    t[v, i] = rows
                 kv = [t[None] for t in kv]
-                where = torch.full((N, N), -1, dtype=torch.long, device=dev)
-                where[j, i] = torch.arange(len(j), device=dev)
-            reach = links[layer][0].any(1) & ~eye                           # [i, k]: i attends k at some step
-            source = (changed | eye).float()
-            changed = (changed | (source @ reach.T.float() > 0)) & ~eye & seen[None]
-            count = changed.sum(1)
-            width = max(int(count.max()), 1)
-            # Each variant's changed agents first (ascending), padded to the widest variant.
-            rows = torch.sort((~changed).to(torch.uint8), dim=1, stable=True).indices[:, :width]  # (V, M)
-            real = torch.arange(width, device=dev)[None] < count[:, None]
-            query = factual_t[layer][rows]                                              # (V, M, T, d)
-            if temporal_rows is not None:
-                at = where[every[:, None], rows]
-                query = torch.where((at >= 0)[..., None, None], temporal_rows[at.clamp(min=0)], query)
-            allowed = (links[layer][0][rows] & (seen[None] & ~eye)[:, None, None]) | \
-                (rows[:, :, None, None] == every)                                       # (V, M, T, N)
-            rows_out = social(query[None], kv, geo[layer][0], allowed[None], select=real[None], rows=rows)
-        j, i = changed.nonzero(as_tuple=True)
+                where = torch.full((V, N), -1, dtype=torch.long, device=dev)
+                where[v, i] = torch.arange(len(v), device=dev)
+            reach = (links[layer][0].any(1) & ~torch.eye(N, dtype=torch.bool, device=dev)).float()  # [i, k]
+            changed = (changed | ((changed | removed).float() @ reach.T > 0)) & keep
+            # Queries: the factual scene's agents, then each removal's changed agents, padded to the widest
+            # removal (the factual scene goes alone: its N rows would otherwise set every variant's width).
+            outs = []
+            for part in (slice(0, 1), slice(1, V)):
+                c = changed[part]
+                count = c.sum(1)
+                width = max(int(count.max()), 1)
+                rows = torch.sort((~c).to(torch.uint8), dim=1, stable=True).indices[:, :width]      # (V', M)
+                real = torch.arange(width, device=dev)[None] < count[:, None]
+                query = base[rows]                                                        # (V', M, T, d)
+                if state is not None:
+                    at = where[part][torch.arange(len(c), device=dev)[:, None], rows]
+                    query = torch.where((at >= 0)[..., None, None], state[at.clamp(min=0)], query)
+                allowed = (links[layer][0][rows] & keep[part][:, None, None]) | (rows[:, :, None, None] == every)
+                part_kv = [t if t.shape[1] == 1 else t[:, part] for t in kv]
+                outs.append(social(query[None], part_kv, geo[layer][0], allowed[None], select=real[None], rows=rows))
+            rows_out = torch.cat(outs)
+        v, i = changed.nonzero(as_tuple=True)
+        mu_rows, _ = self.decode(rows_out[None, None], pad[0, i][None])
+        mu_rows = mu_rows[0, 0]
+        mu = torch.zeros(N, PRED, 2, dtype=x0.dtype, device=dev)
+        mu[i[v == 0]] = mu_rows[v == 0]
         effects = torch.zeros(N, N, dtype=x0.dtype, device=dev)
-        if len(j):
-            mu_rows, _ = self.decode(rows_out[None, None], pad[0, i][None])
-            effects[i, j] = (mu_rows[0, 0] - mu_factual[0, 0, i]).norm(dim=-1).mean(-1)
-        mu_world = frames.to_world(mu_factual[0, 0], origin[0], rot[0])
+        cf = v > 0
+        effects[i[cf], v[cf] - 1] = (mu_rows[cf] - mu[i[cf]]).norm(dim=-1).mean(-1)
+        mu_world = frames.to_world(mu, origin[0], rot[0])
         return mu_world, effects
 
     def decode(self, memory, pad):

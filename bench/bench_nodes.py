@@ -156,12 +156,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="measured seconds per configuration")
     ap.add_argument("--soak", type=float, default=0.0, help="seconds of the memory run (0: skip)")
+    ap.add_argument("--no-latency", action="store_true", help="only the memory run")
     ap.add_argument("--out", type=Path, default=Path("docs/benchmarks/nodes.json"))
     args = ap.parse_args()
     rclpy.init()
     harness = Harness()
     rows = []
-    for n in (10, 30, 60):
+    for n in () if args.no_latency else (10, 30, 60):
         for effects in (True, False):
             rows.append(latency_run(harness, n, effects, args.seconds))
             print(json.dumps(rows[-1]), flush=True)

@@ -8,6 +8,7 @@ from causal_predict_ros import Predictor
 from causal_predict_ros.model import checkpoint
 from causal_predict_ros.model.autobots import Forecaster, ModelConfig
 from causal_predict_ros.model.checkpoint import ModelLoadError
+from causal_predict_ros.model.removal import removal_effects
 
 
 def _scene(n, seed=0):
@@ -87,7 +88,7 @@ def test_sparse_removal_effects_equal_the_masked_batch(radius):
     keep[0, torch.arange(1, n + 1), torch.arange(n)] = False
     with torch.no_grad():
         mu = model(hist, valid, keep)["mu"][0]
-        fast_mu, effects = model.removal_effects(hist, valid)
+        fast_mu, effects = removal_effects(model, hist, valid)
     dense = (mu[1:] - mu[0]).norm(dim=-1).mean(-1).T          # [i, j]
     off = ~torch.eye(n, dtype=torch.bool)
     assert (fast_mu - mu[0]).abs().max() < 1e-9

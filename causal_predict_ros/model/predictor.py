@@ -8,6 +8,7 @@ import numpy as np
 import torch
 
 from . import checkpoint
+from .removal import removal_effects
 from .autobots import OBS, PRED
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
@@ -96,7 +97,7 @@ class Predictor:
             return Prediction(np.where(has_forecast[:, None, None], mu, np.nan), None)
         hist, valid, anchor = self._tensors(h[None])
         with torch.inference_mode():
-            mu, gap = self.model.removal_effects(hist, valid)
+            mu, gap = removal_effects(self.model, hist, valid)
         forecasts = np.where(has_forecast[:, None, None], mu.double().numpy() + anchor[0], np.nan)
         out_effects = gap.double().numpy()
         out_effects[~has_forecast] = np.nan

@@ -1,0 +1,88 @@
+"""Every removal's effect on every forecast of one scene, computing only what each removal changes.
+
+With a social-attention radius (ModelConfig.social_radius), deleting agent j from the input changes
+agent i's encoding only if a chain of social links, one per encoder layer, joins them. The removals
+therefore run as sparse rows: per layer, only the (variant, agent) pairs whose state differs from the
+factual one are recomputed, with keys from the factual scene except where those changed too. The
+result equals the dense masked batch (Forecaster.forward with one keep-mask per removal) and deleting
+j's history (test/test_model.py: 1e-9 in float64); it is what ``Predictor.predict`` uses.
+"""
+from __future__ import annotations
+
+import torch
+
+from . import frames
+from .autobots import PRED, Forecaster
+
+
+@torch.no_grad()
+def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor):
+    """One scene's forecasts and every removal's effect, computing only what each removal changes.
+
+    hist (1, N, T, 2), valid (1, N, T). Returns world forecasts (N, 12, 2) and effects (N, N),
+    [i, j] = mean distance over the 12 steps between i's forecast with and without agent j. Removing
+    j changes agent i only if a chain of social links (one per encoder layer, ``social_radius``)
+    joins them; every other forecast is the factual one, so its effect is exactly 0 and is not
+    recomputed. Equal to ``forward`` with one key-masked variant per agent (test/test_model.py).
+
+    Variant 0 is the factual scene (every agent computed), variant j + 1 removes agent j; all of
+    them go through each layer together, as flat rows in the order of ``changed.nonzero()``.
+    """
+    x0, pad, geo, links, origin, rot = model.inputs(hist, valid)
+    _, N, T, d = x0.shape
+    dev = hist.device
+    seen = valid[0].any(-1)
+    every = torch.arange(N, device=dev)
+    removed = torch.cat([torch.zeros(1, N, dtype=torch.bool, device=dev), torch.eye(N, dtype=torch.bool,
+                                                                                   device=dev)])   # (V, N)
+    V = N + 1
+    keep = seen[None] & ~removed
+    changed = torch.zeros(V, N, dtype=torch.bool, device=dev)
+    changed[0] = seen
+    rows_out = None
+    for layer, (temporal, social) in enumerate(zip(model.temporal, model.social)):
+        if layer == 0:
+            # The first temporal layer sees one agent at a time: the same in every variant.
+            base = temporal(x0[0], src_key_padding_mask=pad[0])                     # (N, T, d)
+            kv = social.keys_values(base[None, None])
+            state = None
+        else:
+            v, i = changed.nonzero(as_tuple=True)
+            state = temporal(rows_out, src_key_padding_mask=pad[0, i])              # (R, T, d)
+            base = torch.zeros(N, T, d, dtype=state.dtype, device=dev)
+            base[i[v == 0]] = state[v == 0]                                         # the factual states
+            kv = [t.expand(V, *t.shape[1:]).clone() for t in social.keys_values(base[None])]
+            for t, rows in zip(kv, social.keys_values(state)):
+                t[v, i] = rows
+            kv = [t[None] for t in kv]
+            where = torch.full((V, N), -1, dtype=torch.long, device=dev)
+            where[v, i] = torch.arange(len(v), device=dev)
+        reach = (links[layer][0].any(1) & ~torch.eye(N, dtype=torch.bool, device=dev)).float()  # [i, k]
+        changed = (changed | ((changed | removed).float() @ reach.T > 0)) & keep
+        # Queries: the factual scene's agents, then each removal's changed agents, padded to the widest
+        # removal (the factual scene goes alone: its N rows would otherwise set every variant's width).
+        outs = []
+        for part in (slice(0, 1), slice(1, V)):
+            c = changed[part]
+            count = c.sum(1)
+            width = max(int(count.max()), 1)
+            rows = torch.sort((~c).to(torch.uint8), dim=1, stable=True).indices[:, :width]      # (V', M)
+            real = torch.arange(width, device=dev)[None] < count[:, None]
+            query = base[rows]                                                        # (V', M, T, d)
+            if state is not None:
+                at = where[part][torch.arange(len(c), device=dev)[:, None], rows]
+                query = torch.where((at >= 0)[..., None, None], state[at.clamp(min=0)], query)
+            allowed = (links[layer][0][rows] & keep[part][:, None, None]) | (rows[:, :, None, None] == every)
+            part_kv = [t if t.shape[1] == 1 else t[:, part] for t in kv]
+            outs.append(social(query[None], part_kv, geo[layer][0], allowed[None], select=real[None], rows=rows))
+        rows_out = torch.cat(outs)
+    v, i = changed.nonzero(as_tuple=True)
+    mu_rows, _ = model.decode(rows_out[None, None], pad[0, i][None])
+    mu_rows = mu_rows[0, 0]
+    mu = torch.zeros(N, PRED, 2, dtype=x0.dtype, device=dev)
+    mu[i[v == 0]] = mu_rows[v == 0]
+    effects = torch.zeros(N, N, dtype=x0.dtype, device=dev)
+    cf = v > 0
+    effects[i[cf], v[cf] - 1] = (mu_rows[cf] - mu[i[cf]]).norm(dim=-1).mean(-1)
+    mu_world = frames.to_world(mu, origin[0], rot[0])
+    return mu_world, effects

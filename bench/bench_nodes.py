@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_labels import machine  # noqa: E402
 from bench_predict import crowd  # noqa: E402
 
-from causal_predict_ros.dds import loopback_env  # noqa: E402
+from causal_predict_ros.dds import loopback_env, node_command  # noqa: E402
 
 ENV = loopback_env()
 os.environ.update(ENV)
@@ -42,10 +42,7 @@ TICKS = os.sysconf("SC_CLK_TCK")
 
 
 def node(module, **params):
-    args = [sys.executable, "-m", f"causal_predict_ros.nodes.{module}", "--ros-args"]
-    for k, v in params.items():
-        args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
-    return subprocess.Popen(args, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return subprocess.Popen(node_command(module, **params), env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def cpu_seconds(pid: int) -> float:

@@ -29,3 +29,14 @@ def loopback_env(domain_id: int | None = None, base: dict | None = None) -> dict
                ROS_DOMAIN_ID=str(random.randint(1, 101) if domain_id is None else domain_id))
     env.pop("ROS_LOCALHOST_ONLY", None)
     return env
+
+
+def node_command(module: str, remap: dict | None = None, **params) -> list[str]:
+    """The argv that runs one of our nodes (``simulator_node``, ``predictor_node``) in this Python, with
+    ROS parameters (``-p name:=value``) and topic remappings (``-r old:=new``)."""
+    args = [sys.executable, "-m", f"causal_predict_ros.nodes.{module}", "--ros-args"]
+    for old, new in (remap or {}).items():
+        args += ["-r", f"{old}:={new}"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
+    return args

@@ -6,24 +6,20 @@ discovered, a message arrived), with a generous deadline, never a fixed sleep.
 from __future__ import annotations
 
 import subprocess
-import sys
 import threading
 import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
+from causal_predict_ros.dds import node_command
+
 WAIT = 60.0   # s: the deadline for anything to happen on a loaded CI machine
 
 
 class NodeProcess:
     def __init__(self, module: str, env: dict, remap: dict | None = None, **params):
-        args = [sys.executable, "-m", f"causal_predict_ros.nodes.{module}", "--ros-args"]
-        for old, new in (remap or {}).items():
-            args += ["-r", f"{old}:={new}"]
-        for k, v in params.items():
-            args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
-        self.proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(node_command(module, remap, **params), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def stop(self) -> int:
         if self.proc.poll() is None:

@@ -11,12 +11,11 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
-from ..dds import loopback_env
+from ..dds import loopback_env, node_command
 from ..files import write_json
 from ..sim.scenarios import SCENARIOS
 
@@ -39,10 +38,8 @@ def add_parser(sub) -> None:
 
 
 def _node(module: str, env: dict, **params) -> subprocess.Popen:
-    args = [sys.executable, "-m", f"causal_predict_ros.nodes.{module}", "--ros-args"]
-    for k, v in params.items():
-        args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
-    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(node_command(module, **params), env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def _line(elapsed: float, s: dict) -> str:

@@ -18,6 +18,7 @@ from geometry_msgs.msg import Pose, PoseArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from causal_predict_ros.io import crowd, table  # noqa: E402
@@ -223,7 +224,7 @@ def test_bad_parameters_are_one_line_errors(module, params, message):
     assert message in err and len([line for line in err.splitlines() if "error" in line]) == 1
 
 
-def test_node_sockets_stay_on_loopback(probe):
+def test_simulator_sockets_stay_on_loopback_and_its_reset_service_answers(probe):
     sim = NodeProcess("simulator_node", ENV)
     try:
         probe.listen("/crowd/tracks", PointCloud2)
@@ -235,5 +236,10 @@ def test_node_sockets_stay_on_loopback(probe):
         for line in mine:
             local = line.split()[3]
             assert local.startswith("127.0.0.1:"), line
+        client = probe.node.create_client(Trigger, "/simulator_node/reset")
+        assert client.wait_for_service(timeout_sec=60)
+        future = client.call_async(Trigger.Request())
+        probe.wait_until(future.done, "the reset service's answer")
+        assert future.result().success and "crowd reset" in future.result().message
     finally:
         sim.stop()

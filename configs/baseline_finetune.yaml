@@ -5,7 +5,7 @@ train_data: data/open_area_train
 val_data: data/open_area_val
 init: runs/baseline/best.pt
 epochs: 2
-max_train_scenes: 3000
+max_train_scenes: 2000
 batch_size: 16
 lr: 2.34e-5
 seed: 0

@@ -4,7 +4,7 @@ train_data: data/open_area_train_present
 val_data: data/open_area_val_present
 init: runs/baseline/best.pt
 epochs: 2
-max_train_scenes: 3000   # CPU recipe: a 3k-scene slice of the 20k training set per fine-tuning run
+max_train_scenes: 2000   # CPU recipe: a 2k-scene slice of the 20k training set per fine-tuning run
 batch_size: 16
 lr: 2.34e-5
 regulariser_weight: 1000

@@ -22,9 +22,10 @@ from causal_predict_ros.train.data import load_scenes
 DOCS = Path(__file__).resolve().parents[1]
 TESTS = {"open_area": "data/open_area_test", "density": "data/density_test",
          "narrow_street": "data/narrow_street_test", "open_area_present": "data/open_area_test_present"}
-# The out-of-distribution scenes have 2-3x the agents and counterfactuals: a fixed random half-thousand
-# of each (the same for every run) keeps an evaluation of all methods within minutes on 2 cores.
-OOD_SCENES = {"density": 500, "narrow_street": 500}
+# A fixed random 500 scenes of each test set (the same for every run) keep the evaluation of 16 runs
+# within the CPU budget. Out of distribution, Fig. 5 compares ADE/FDE only: no counterfactuals there.
+SCENES = 500
+FORECASTS_ONLY = {"density", "narrow_street"}
 PAPER_AUTOBOTS = {"ade": 0.255, "fde": 0.497, "ace_nc": 0.045, "ace_dc": 0.595, "ace_ic": 0.616}
 
 
@@ -44,7 +45,8 @@ def evaluate_run(run: Path, test: str, max_scenes: int | None, threads: int) -> 
     if out.exists():
         return json.loads(out.read_text())
     predictor = Predictor.load(run / "best.pt", threads=threads)
-    metrics = evaluate(predictor, load_scenes(TESTS[test]), max_scenes=OOD_SCENES.get(test, max_scenes))
+    scenes = load_scenes(TESTS[test], with_counterfactuals=test not in FORECASTS_ONLY)
+    metrics = evaluate(predictor, scenes, max_scenes=max_scenes)
     pairs = metrics.pop("_pairs", None)
     if pairs is not None and test == "open_area":
         np.savez_compressed(run / f"eval_{test}_pairs.npz", **pairs)
@@ -66,8 +68,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", nargs="+", type=Path, required=True)
     ap.add_argument("--tests", nargs="+", default=list(TESTS))
-    ap.add_argument("--max-scenes", type=int, default=None)
+    ap.add_argument("--max-scenes", type=int, default=SCENES)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--no-tables", action="store_true", help="only evaluate (a parallel lane), write no tables")
     args = ap.parse_args()
     (DOCS / "results").mkdir(exist_ok=True)
     table: dict = {}
@@ -77,6 +80,8 @@ def main() -> None:
             m = evaluate_run(run, test, args.max_scenes, args.threads)
             table.setdefault(method, {}).setdefault(test, []).append(m)
             print(f"{run.name:<24} {test:<18} ADE {m['ade']:.3f} FDE {m['fde']:.3f} ACE {m['ace']}", flush=True)
+    if args.no_tables:
+        return
 
     lines = ["| method | runs | " + " | ".join(f"{t} ADE / FDE" for t in args.tests) + " |",
              "|---|---|" + "---|" * len(args.tests)]

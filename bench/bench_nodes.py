@@ -146,7 +146,8 @@ def soak(seconds: float, every: float = 10.0) -> dict:
             "simulator_rss_mb": {"first": float(s_mb[0]), "last": float(s_mb[-1]),
                                  "slope_mb_per_min_second_half": float(np.polyfit(t[half:], s_mb[half:], 1)[0] * 60)},
             "predictor_rss_mb": {"first": float(p_mb[0]), "last": float(p_mb[-1]),
-                                 "slope_mb_per_min_second_half": float(np.polyfit(t[half:], p_mb[half:], 1)[0] * 60)}}
+                                 "slope_mb_per_min_second_half": float(np.polyfit(t[half:], p_mb[half:], 1)[0] * 60)},
+            "samples_s_simulator_mb_predictor_mb": [[round(a, 1), round(b, 1), round(c, 1)] for a, b, c in samples]}
 
 
 def main() -> None:

@@ -6,7 +6,7 @@ stamp, same wall clock). It also reads the node's CPU use and memory from /proc.
 simulator_node and predictor_node together for S seconds (600 for the 10-minute check) and samples both
 processes' memory, to show it stays flat.
 
-    .venv/bin/python bench/bench_nodes.py [--seconds 20] [--soak 600]
+    .venv/bin/python bench/bench_nodes.py [--model synthetic_ranking] [--seconds 20] [--soak 600]
 """
 from __future__ import annotations
 
@@ -99,8 +99,8 @@ def walk(n: int, seconds: float, harness: Harness, rate: float = 10.0):
     return k
 
 
-def latency_run(harness: Harness, n: int, effects: bool, seconds: float) -> dict:
-    pred = node("predictor_node", effects=effects, threads=2)
+def latency_run(harness: Harness, model: str, n: int, effects: bool, seconds: float) -> dict:
+    pred = node("predictor_node", model=model, effects=effects, threads=2)
     try:
         deadline = time.monotonic() + 120
         while harness.pub.get_subscription_count() == 0 and time.monotonic() < deadline:
@@ -123,8 +123,8 @@ def latency_run(harness: Harness, n: int, effects: bool, seconds: float) -> dict
         pred.wait(30)
 
 
-def soak(seconds: float, every: float = 10.0) -> dict:
-    sim, pred = node("simulator_node", scenario="open_area"), node("predictor_node")
+def soak(model: str, seconds: float, every: float = 10.0) -> dict:
+    sim, pred = node("simulator_node", scenario="open_area"), node("predictor_node", model=model)
     samples = []
     try:
         time.sleep(10.0)                                          # start-up
@@ -155,6 +155,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0, help="measured seconds per configuration")
     ap.add_argument("--soak", type=float, default=0.0, help="seconds of the memory run (0: skip)")
     ap.add_argument("--no-latency", action="store_true", help="only the memory run")
+    ap.add_argument("--model", default="synthetic_ranking", help="model file or shipped model name")
     ap.add_argument("--out", type=Path, default=Path("docs/benchmarks/nodes.json"))
     args = ap.parse_args()
     rclpy.init()
@@ -162,11 +163,11 @@ def main() -> None:
     rows = []
     for n in () if args.no_latency else (10, 30, 60):
         for effects in (True, False):
-            rows.append(latency_run(harness, n, effects, args.seconds))
+            rows.append(latency_run(harness, args.model, n, effects, args.seconds))
             print(json.dumps(rows[-1]), flush=True)
-    result = {"machine": machine(), "input_rate_hz": 10.0, "model": "synthetic_ranking", "latency": rows}
+    result = {"machine": machine(), "input_rate_hz": 10.0, "model": args.model, "latency": rows}
     if args.soak > 0:
-        result["soak"] = soak(args.soak)
+        result["soak"] = soak(args.model, args.soak)
         print(json.dumps(result["soak"]), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")

@@ -18,7 +18,7 @@ def test_perfect_forecasts_score_zero_and_a_bias_scores_its_size():
             s.add_forecasts(t, {1: np.stack([steps, np.full(12, 0.5)], -1),      # 0.5 m to the side
                                 2: np.stack([np.zeros(12), 2.0 * steps], -1)})   # exact
     r = s.summary()
-    assert r["scored"] == 36                              # 18 forecasts with a complete future, 2 agents
+    assert r["scored"] == 34     # 17 forecasts with a complete future and a frame 0.4 s before, 2 agents
     assert abs(r["ade"] - 0.25) < 1e-6 and r["cv_ade"] < 1e-6   # mean of 0.5 and 0; CV is exact here
 
 

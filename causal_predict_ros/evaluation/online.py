@@ -2,7 +2,8 @@
 a constant-velocity reference on the same agents, and the online causal error against ground truth.
 
 Everything is keyed by header stamps, so a run at any speed (``real_time_factor``, a bag replay)
-scores the same. A forecast is scored when the agent's track exists at all 12 future steps.
+scores the same. A forecast is scored when the agent's track exists at all 12 future steps and 0.4 s
+before the forecast, so that constant velocity is scored on exactly the same agents.
 """
 from __future__ import annotations
 
@@ -54,18 +55,16 @@ class OnlineScorer:
             if any(f is None for f in future) or present is None:
                 continue
             for i, f in forecasts.items():
-                if not all(i in fr for fr in future) or not np.isfinite(f).all():
+                # Scored where constant velocity can be too (the agent seen 0.4 s earlier): same agents.
+                if (not all(i in fr for fr in future) or not np.isfinite(f).all() or before is None
+                        or i not in before or i not in present):
                     continue
                 truth = np.stack([fr[i] for fr in future])
-                d = np.linalg.norm(f - truth, axis=-1)
-                self.ade.append(d.mean())
-                self.fde.append(d[-1])
-                if before is not None and i in before and i in present:
-                    v = present[i] - before[i]
-                    cv = present[i] + v * np.arange(1, PRED_FRAMES + 1)[:, None]
-                    dc = np.linalg.norm(cv - truth, axis=-1)
-                    self.cv_ade.append(dc.mean())
-                    self.cv_fde.append(dc[-1])
+                cv = present[i] + (present[i] - before[i]) * np.arange(1, PRED_FRAMES + 1)[:, None]
+                for forecast, ade, fde in ((f, self.ade, self.fde), (cv, self.cv_ade, self.cv_fde)):
+                    d = np.linalg.norm(forecast - truth, axis=-1)
+                    ade.append(d.mean())
+                    fde.append(d[-1])
         self.pending = keep
         oldest = _key(now - horizon - 2 * STEP)
         for k in [k for k in self.tracks if k < oldest]:

@@ -97,3 +97,15 @@ def test_visibility_rule_on_tracks_matches_the_simulator():
         agree.append((neighbour_sets(traj[s][m]) == nbrs[s][m][:, :, m]).mean())
     # The kernel applies the rule every 0.02 s, tracks only give 0.4 s frames.
     assert np.mean(agree) > 0.97
+
+
+@pytest.mark.parametrize("n", [0, 1, 3])
+def test_online_prediction_with_few_agents(n):
+    from causal_predict_ros import Predictor
+    from causal_predict_ros.tracking.online import OnlinePredictor
+    online = OnlinePredictor(Predictor.load("synthetic_ranking"))
+    for k in range(10):
+        window = online.add(0.1 * k, np.arange(n), np.stack([np.arange(n) * 2.0, np.full(n, 0.1 * k)], -1))
+    out = online.predict(window)
+    assert out.forecasts.shape == (n, 12, 2) and out.effects.shape == (n, n) and out.category.shape == (n, n)
+    assert np.isfinite(out.forecasts).all()

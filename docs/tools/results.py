@@ -93,7 +93,7 @@ def main() -> None:
     for method, tests in table.items():
         for t in args.tests:
             ms = tests[t]
-            lines.append(f"| {method} | {t} | " + " | ".join(fmt([m[k] for m in ms]) for k in
+            lines.append(f"| {method} | {t} | " + " | ".join(fmt([m.get(k) for m in ms]) for k in
                                                            ("ace", "ace_nc", "ace_dc", "ace_ic", "slope_direct",
                                                             "slope_indirect")) + " |")
     lines += ["", "Paper, AutoBots baseline (Table 1): " + ", ".join(f"{k.upper()} {v}" for k, v in PAPER_AUTOBOTS.items())]
@@ -103,9 +103,11 @@ def main() -> None:
     if "open_area" in args.tests:
         ace_by_quantile({method: [m["ace_by_quantile"] for m in tests["open_area"]] for method, tests in table.items()},
                         DOCS / "results" / "ace_by_quantile.png", "ACE by quantile of the true effect (ID test)")
-        for run in args.runs:
+        drawn = set()
+        for run in args.runs:                      # one scatter per method: its first run (seed 0)
             pairs_file = run / "eval_open_area_pairs.npz"
-            if pairs_file.exists():
+            if pairs_file.exists() and run_label(run)[0] not in drawn:
+                drawn.add(run_label(run)[0])
                 with np.load(pairs_file) as z:
                     effect_scatter(dict(z), DOCS / "results" / f"effects_{run.name}.png",
                                    f"{run_label(run)[0]} ({run.name}): estimated vs true effect, ID test")

@@ -40,8 +40,8 @@ Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}) t
 - Command: `{meta.get('command', 'causal-predict train --config ... --out ' + str(run))}`
 - Config: see `config` in the checkpoint's metadata (`checkpoint.read(path)['metadata']`).
 
-Test metrics (ego of each scene; metres; `docs/tools/results.py`, `causal-predict eval`; density and
-narrow street: the same fixed random 500 of their 2000 scenes for every model):
+Test metrics (ego of each scene; metres; `docs/tools/results.py`, `causal-predict eval`; every test set:
+the same fixed random 500 of its 2000 scenes for every model; density and narrow street: forecasts only):
 
 | test set | ADE | FDE | ACE | ACE-NC | ACE-DC | ACE-IC |
 |---|---|---|---|---|---|---|

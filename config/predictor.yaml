@@ -1,7 +1,7 @@
 # predictor_node parameters (README.md, "Nodes"); used by launch/demo.launch.py.
 predictor_node:
   ros__parameters:
-    model: synthetic_ranking  # a path, or the name of a shipped model in models/
+    model: synthetic_ranking_present  # a path, or the name of a shipped model in models/
     input: pointcloud2        # pointcloud2, markerarray, posearray
     robot_odom_topic: ""      # nav_msgs/Odometry of the robot; empty for none
     frame_id: map

@@ -33,12 +33,15 @@ from . import common
 
 INPUTS = ("pointcloud2", "markerarray", "posearray")
 ODOM_MAX_AGE = 0.5   # s: older robot odometry is not merged into a frame
+# Ranking trained on `present` counterfactuals: the online question; it beat start-trained ranking on
+# present test labels in all three seeds (docs/results.md).
+DEFAULT_MODEL = "synthetic_ranking_present"
 
 
 class PredictorNode(Node):
     def __init__(self):
         super().__init__("predictor_node")
-        model = common.declare(self, "model", "synthetic_ranking", "model file, or the name of a shipped model")
+        model = common.declare(self, "model", DEFAULT_MODEL, "model file, or the name of a shipped model")
         self.input = common.declare(self, "input", "pointcloud2", "message type of the tracks input", choices=INPUTS)
         odom = common.declare(self, "robot_odom_topic", "", "nav_msgs/Odometry of the robot (empty: none)")
         self.frame_id = common.declare(self, "frame_id", "map", "frame of the published messages")

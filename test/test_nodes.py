@@ -57,7 +57,7 @@ def test_simulator_and_predictor_contracts_stamps_rates_and_restart(probe):
     pred = NodeProcess("predictor_node", ENV, model="synthetic_ranking", use_sim_time=True)
     try:
         probe.wait_until(lambda: len(probe.messages("/crowd/causal_effects")) >= 5
-                         and len(probe.messages("/crowd/causal_effects_gt")) >= 3, "effects and ground truth")
+                         and len(probe.messages("/crowd/causal_effects_gt")) >= 6, "effects and ground truth")
         tracks = probe.messages("/crowd/tracks")
         t0 = tracks[0]
         assert _fields(t0) == [(n, c) for n, c in table.TRACKS]
@@ -186,28 +186,30 @@ def test_posearray_input_is_associated_and_the_robot_becomes_an_agent(probe):
         probe.wait_for_subscriber(poses)
         probe.wait_for_subscriber(odom)
         probe.clear("/crowd/causal_effects")
-        t = 7000.0
-        for k in range(40):
-            t += 0.1
+        k = 0
+
+        def send_frame_and_check():
+            nonlocal k
+            k += 1
+            t = 7000.0 + 0.1 * k
             header = Header(stamp=to_time(t), frame_id="map")
             o = Odometry(header=header)
             o.pose.pose.position.x, o.pose.pose.position.y = 1.0 + 0.1 * k, -1.0
             odom.publish(o)
             _, pos = _walkers(t)
-            order = np.roll(np.arange(len(pos)), k)                    # detections in a new order each frame
             msg = PoseArray(header=header)
-            for x, y in pos[order]:
+            for x, y in pos[np.roll(np.arange(len(pos)), k)]:        # detections in a new order each frame
                 pose = Pose()
                 pose.position.x, pose.position.y = float(x), float(y)
                 msg.poses.append(pose)
             poses.publish(msg)
-            time.sleep(0.02)   # pacing a 10 Hz sensor (not a wait for a result)
-        probe.wait_until(lambda: any(to_sec(m.header.stamp) > 7003.0 for m in probe.messages("/crowd/causal_effects")),
-                         "effects from pose arrays")
-        last = table.unpack(probe.messages("/crowd/causal_effects")[-1], table.EFFECTS)
-        ids = set(last["agent_id"]) - {ROBOT_ID}
-        assert len(ids) == 4                                  # the same four walkers, whatever the order
-        assert ROBOT_ID in set(last["neighbor_id"])           # the robot's effect on people is estimated
+            time.sleep(0.05)                                          # a sensor's pace, not a wait for a result
+            heard = probe.messages("/crowd/causal_effects")
+            return len(heard) > 20 and ROBOT_ID in set(table.unpack(heard[-1], table.EFFECTS)["neighbor_id"])
+        probe.wait_until(send_frame_and_check, "effects with the robot as a neighbour")
+        heard = probe.messages("/crowd/causal_effects")
+        first, last = (set(table.unpack(m, table.EFFECTS)["agent_id"]) - {ROBOT_ID} for m in (heard[-15], heard[-1]))
+        assert len(last) == 4 and first == last          # the same four walkers, whatever the order
     finally:
         assert pred.stop() == 0
 

@@ -58,7 +58,7 @@ class SimulatorNode(Node):
         self.labeller = ThreadPoolExecutor(max_workers=1)
         self.labelling = None
         self.sim_time = None
-        self.next_gt = 0.0
+        self.gt_every = max(1, int(round(GT_PERIOD / self.crowd.tick)))   # ticks of simulated time
         self.ticks = self.gt_published = self.gt_skipped = 0
         self.gt_seconds = 0.0
         period = 1.0 / self.rate_hz
@@ -86,12 +86,12 @@ class SimulatorNode(Node):
             if self.clock_pub is not None:
                 self.clock_pub.publish(ClockMsg(clock=header.stamp))
             ids, pos, vel = self.crowd.tracks()
-            snapshot = self.crowd.snapshot() if self.ground_truth and stamp >= self.next_gt else None
+            due = self.ground_truth and self.ticks % self.gt_every == 0
+            snapshot = self.crowd.snapshot() if due else None
         self.tracks_pub.publish(common.cloud(table.TRACKS, tables.tracks_columns(ids, pos, vel), header))
         self.markers_pub.publish(self.markers(header, ids, pos))
         self.ticks += 1
         if snapshot is not None:
-            self.next_gt = stamp + GT_PERIOD - 1e-6
             if self.labelling is not None and not self.labelling.done():
                 self.gt_skipped += 1
             else:

@@ -23,7 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_labels import machine  # noqa: E402
-from bench_predict import crowd  # noqa: E402
+from bench_predict import BouncingCrowd  # noqa: E402
 
 from causal_predict_ros.dds import loopback_env, node_command  # noqa: E402
 
@@ -88,18 +88,13 @@ class Harness:
 def walk(n: int, seconds: float, harness: Harness, rate: float = 10.0):
     """n walkers at ``rate`` Hz for ``seconds``, bouncing off the walls of the square they start in, so
     that the density (0.15 people per square metre, as in bench_predict) stays the same throughout."""
-    h = crowd(n, np.random.default_rng(n))
-    half = np.sqrt(n / 0.15) / 2
-    pos, vel = np.clip(h[:, -1], -half, half), (h[:, -1] - h[:, -2]) / 0.4
+    walkers = BouncingCrowd(n, seed=n)
     t0 = 1_000_000.0 + time.time() % 1000
     start = time.perf_counter()
     k = 0
     while time.perf_counter() - start < seconds:
-        harness.publish(t0 + k / rate, np.arange(1, n + 1), pos, vel)
-        pos = pos + vel / rate
-        out = np.abs(pos) > half
-        vel = np.where(out, -vel, vel)
-        pos = np.clip(pos, -half, half)
+        harness.publish(t0 + k / rate, np.arange(1, n + 1), walkers.pos, walkers.vel)
+        walkers.step(1.0 / rate)
         k += 1
         time.sleep(max(0.0, start + k / rate - time.perf_counter()))
     return k

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench_predict import crowd
+from bench_predict import BouncingCrowd
 from causal_predict_ros import Predictor
 from causal_predict_ros.io import crowd as tables
 from causal_predict_ros.io import table
@@ -35,17 +35,13 @@ def rss_mb() -> float:
 
 def per_frame(predictor, n: int = 30) -> dict:
     online = OnlinePredictor(predictor)
-    h = crowd(n, np.random.default_rng(n))
-    half = np.sqrt(n / 0.15) / 2
-    pos, vel = np.clip(h[:, -1], -half, half), (h[:, -1] - h[:, -2]) / 0.4
+    walkers = BouncingCrowd(n, seed=n)
     times = {"history_ms": [], "predict_ms": [], "pack_ms": []}
     for k in range(160):
         a = time.perf_counter()
-        window = online.add(1000.0 + 0.1 * k, np.arange(1, n + 1), pos)
+        window = online.add(1000.0 + 0.1 * k, np.arange(1, n + 1), walkers.pos)
         b = time.perf_counter()
-        pos = pos + vel / 10
-        vel = np.where(np.abs(pos) > half, -vel, vel)
-        pos = np.clip(pos, -half, half)
+        walkers.step()
         if k < 40 or k % 2:
             continue
         r = online.predict(window)

@@ -31,6 +31,22 @@ def crowd(n: int, rng) -> np.ndarray:
     return start[:, None] + vel[:, None] * np.arange(-7, 1)[None, :, None]
 
 
+class BouncingCrowd:
+    """crowd(n) walking on at 0.1 s steps, bouncing off the walls of the square it starts in, so that the
+    density stays the same however long a benchmark runs."""
+
+    def __init__(self, n: int, seed: int):
+        h = crowd(n, np.random.default_rng(seed))
+        self.half = np.sqrt(n / 0.15) / 2
+        self.pos = np.clip(h[:, -1], -self.half, self.half)
+        self.vel = (h[:, -1] - h[:, -2]) / 0.4
+
+    def step(self, dt: float = 0.1) -> None:
+        self.pos = self.pos + self.vel * dt
+        self.vel = np.where(np.abs(self.pos) > self.half, -self.vel, self.vel)
+        self.pos = np.clip(self.pos, -self.half, self.half)
+
+
 def naive(predictor: Predictor, h: np.ndarray) -> np.ndarray:
     base = predictor.predict(h, effects=False).forecasts
     n = len(h)

@@ -28,7 +28,7 @@ def neighbour_sets(traj: np.ndarray, p: SimParams = SimParams(), frame_dt: float
     cos_half = np.cos(np.deg2rad(p.fov_deg / 2.0))
     in_range = both & (dist < p.neighbor_dist)
     seen = in_range & ((speed == 0) | (dist < p.near_radius) | (ahead >= cos_half * dist * speed))
-    seen[:, :, np.arange(N)] &= ~np.eye(N, dtype=bool)[:, None, :]
+    seen[np.arange(N), :, np.arange(N)] = False                    # nobody is their own neighbour
     window = max(1, int(round(p.visibility_window * p.dt / frame_dt)))
     recent = np.zeros_like(seen)
     for lag in range(window):

@@ -56,9 +56,9 @@ def color(r, g, b, a=1.0) -> ColorRGBA:
 
 
 def effect_color(effect: float, scale: float = 0.5) -> ColorRGBA:
-    """Grey for no effect through yellow to red at ``scale`` metres and above."""
+    """Faint grey for no effect to opaque red at ``scale`` metres and above."""
     s = float(np.clip(effect / scale, 0.0, 1.0))
-    return color(0.6 + 0.4 * s, 0.6 * (1 - s) + 0.4 * (1 - s), 0.6 * (1 - s), 0.3 + 0.7 * s)
+    return color(0.6 + 0.4 * s, 0.6 * (1 - s), 0.6 * (1 - s), 0.3 + 0.7 * s)
 
 
 def marker(header: Header, ns: str, marker_id: int, kind: int, scale: float, rgba: ColorRGBA) -> Marker:

@@ -1,12 +1,12 @@
 """End-to-end latency of predictor_node over loopback DDS: tracks published -> forecasts received.
 
 For 10, 30 and 60 walkers at 10 Hz, with and without effects, this process publishes synthetic tracks
-to a predictor_node process and times each forecast against the publish time of its tracks (same
-stamp, same wall clock). It also reads the node's CPU use and memory from /proc. ``--soak S`` then runs
+to a predictor_node process and times each forecast, and each effect matrix, against the publish time
+of its tracks (same stamp, same wall clock). It also reads the node's CPU use and memory from /proc. ``--soak S`` then runs
 simulator_node and predictor_node together for S seconds (600 for the 10-minute check) and samples both
 processes' memory, to show it stays flat.
 
-    .venv/bin/python bench/bench_nodes.py [--model synthetic_ranking] [--seconds 20] [--soak 600]
+    .venv/bin/python bench/bench_nodes.py [--model synthetic_ranking_present] [--agents 10 30 60] [--seconds 20] [--soak 600]
 """
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,7 @@ ENV = loopback_env()
 os.environ.update(ENV)
 
 import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
@@ -58,23 +60,33 @@ def rss_mb(pid: int) -> float:
 
 
 class Harness:
+    OUTPUTS = {"forecasts": "/crowd/forecasts", "effects": "/crowd/causal_effects"}
+
     def __init__(self):
         self.node = rclpy.create_node("bench_nodes")
         self.pub = self.node.create_publisher(PointCloud2, "/crowd/tracks", 10)
-        self.sent: dict[tuple, float] = {}
-        self.latency: list[float] = []
+        self.sent: OrderedDict[tuple, float] = OrderedDict()
+        self.latency: dict[str, list[float]] = {kind: [] for kind in self.OUTPUTS}
         self.lock = threading.Lock()
-        self.node.create_subscription(PointCloud2, "/crowd/forecasts", self.on_forecast, 10)
+        for kind, topic in self.OUTPUTS.items():
+            self.node.create_subscription(PointCloud2, topic, lambda m, k=kind: self.on_output(k, m), 10)
+        self.diagnostics: dict[str, str] = {}
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
         self.executor = rclpy.executors.SingleThreadedExecutor()
         self.executor.add_node(self.node)
         threading.Thread(target=self.executor.spin, daemon=True).start()
 
-    def on_forecast(self, msg):
+    def on_output(self, kind: str, msg):
         now = time.perf_counter()
         with self.lock:
-            sent = self.sent.pop((msg.header.stamp.sec, msg.header.stamp.nanosec), None)
+            sent = self.sent.get((msg.header.stamp.sec, msg.header.stamp.nanosec))
             if sent is not None:
-                self.latency.append(now - sent)
+                self.latency[kind].append(now - sent)
+
+    def on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == "predictor_node":
+                self.diagnostics = {kv.key: kv.value for kv in status.values}
 
     def publish(self, stamp: float, ids, pos, vel):
         header = Header(stamp=to_time(stamp), frame_id="map")
@@ -82,7 +94,15 @@ class Harness:
                                header)
         with self.lock:
             self.sent[(header.stamp.sec, header.stamp.nanosec)] = time.perf_counter()
+            while len(self.sent) > 200:
+                self.sent.popitem(last=False)
         self.pub.publish(msg)
+
+    def reset(self):
+        with self.lock:
+            self.sent.clear()
+            for lat in self.latency.values():
+                lat.clear()
 
 
 def walk(n: int, seconds: float, harness: Harness, rate: float = 10.0):
@@ -100,25 +120,32 @@ def walk(n: int, seconds: float, harness: Harness, rate: float = 10.0):
     return k
 
 
-def latency_run(harness: Harness, model: str, n: int, effects: bool, seconds: float) -> dict:
-    pred = node("predictor_node", model=model, effects=effects, threads=2)
+def latency_run(harness: Harness, model: str, n: int, effects: bool, seconds: float, threads: int) -> dict:
+    pred = node("predictor_node", model=model, effects=effects, threads=threads)
     try:
         deadline = time.monotonic() + 120
         while harness.pub.get_subscription_count() == 0 and time.monotonic() < deadline:
             time.sleep(0.05)
         walk(n, 5.0, harness)                                  # warm-up: discovery, first inferences
-        with harness.lock:
-            harness.latency.clear()
-            harness.sent.clear()
+        harness.reset()
         cpu0, t0 = cpu_seconds(pred.pid), time.perf_counter()
         frames = walk(n, seconds, harness)
         cpu = (cpu_seconds(pred.pid) - cpu0) / (time.perf_counter() - t0)
-        time.sleep(1.0)
+        time.sleep(1.5)                                        # the node's next diagnostics (1 Hz)
+        row = {"agents": n, "effects": effects, "frames_sent": frames}
         with harness.lock:
-            lat = np.array(harness.latency) * 1000
-        return {"agents": n, "effects": effects, "frames_sent": frames, "forecasts_received": len(lat),
-                "latency_p50_ms": float(np.percentile(lat, 50)), "latency_p95_ms": float(np.percentile(lat, 95)),
-                "predictor_cpu_cores": round(cpu, 3), "predictor_rss_mb": round(rss_mb(pred.pid), 1)}
+            for kind, times in harness.latency.items():
+                lat = np.array(times) * 1000
+                row[f"{kind}_received"] = len(lat)
+                if len(lat):
+                    row[f"{kind}_latency_p50_ms"] = float(np.percentile(lat, 50))
+                    row[f"{kind}_latency_p95_ms"] = float(np.percentile(lat, 95))
+        row.update(predictor_cpu_cores=round(cpu, 3), predictor_rss_mb=round(rss_mb(pred.pid), 1))
+        # The node's own counts, warm-up included: where frames that got no answer were dropped.
+        row["node_counts"] = {k: harness.diagnostics.get(k) for k in ("frames_received", "frames_predicted",
+                                                                      "frames_skipped", "frames_with_effects",
+                                                                      "effect_frames_skipped")}
+        return row
     finally:
         pred.terminate()
         pred.wait(30)
@@ -156,17 +183,19 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0, help="measured seconds per configuration")
     ap.add_argument("--soak", type=float, default=0.0, help="seconds of the memory run (0: skip)")
     ap.add_argument("--no-latency", action="store_true", help="only the memory run")
-    ap.add_argument("--model", default="synthetic_ranking", help="model file or shipped model name")
+    ap.add_argument("--model", default="synthetic_ranking_present", help="model file or shipped model name")
+    ap.add_argument("--threads", type=int, default=2, help="the predictor's torch threads")
+    ap.add_argument("--agents", type=int, nargs="+", default=[10, 30, 60], help="crowd sizes to time")
     ap.add_argument("--out", type=Path, default=Path("docs/benchmarks/nodes.json"))
     args = ap.parse_args()
     rclpy.init()
     harness = Harness()
     rows = []
-    for n in () if args.no_latency else (10, 30, 60):
+    for n in () if args.no_latency else args.agents:
         for effects in (True, False):
-            rows.append(latency_run(harness, args.model, n, effects, args.seconds))
+            rows.append(latency_run(harness, args.model, n, effects, args.seconds, args.threads))
             print(json.dumps(rows[-1]), flush=True)
-    result = {"machine": machine(), "input_rate_hz": 10.0, "model": args.model, "latency": rows}
+    result = {"machine": machine(), "input_rate_hz": 10.0, "model": args.model, "torch_threads": args.threads, "latency": rows}
     if args.soak > 0:
         result["soak"] = soak(args.model, args.soak)
         print(json.dumps(result["soak"]), flush=True)

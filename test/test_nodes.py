@@ -86,11 +86,14 @@ def test_simulator_and_predictor_contracts_stamps_rates_and_restart(probe):
         assert {"tracks", "forecasts"} <= namespaces
         assert all(m.lifetime.sec == 0 and m.lifetime.nanosec == 0
                    for msg in probe.messages("/crowd/markers") for m in msg.markers)
-        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("latency_p50_ms", "") != "",
+        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("effects_latency_p50_ms", "") != "",
                          "predictor diagnostics")
         diag = _diagnostic(probe, "predictor_node")
-        assert {"input_rate_hz", "agents", "frames_skipped", "frames_rejected", "latency_p95_ms"} <= set(diag)
-        assert diag["frames_rejected"] == "0"
+        assert {"input_rate_hz", "agents", "frames_skipped", "frames_rejected", "latency_p95_ms",
+                "frames_with_effects", "effect_frames_skipped", "effects_latency_p95_ms"} <= set(diag)
+        assert diag["frames_rejected"] == "0" and int(diag["frames_with_effects"]) > 0
+        # Forecasts never wait behind the removal pass that produces the effects of an earlier frame.
+        assert float(diag["latency_p50_ms"]) <= float(diag["effects_latency_p50_ms"])
 
         # The simulator restarts, driving /clock from zero: time jumps back, the predictor resets and goes on.
         sim.stop()

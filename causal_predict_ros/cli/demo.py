@@ -45,10 +45,12 @@ def _node(module: str, env: dict, **params) -> subprocess.Popen:
 def _line(elapsed: float, s: dict) -> str:
     def m(v):
         return "-" if v is None else f"{v:.3f}"
-    lat = "-" if s["latency_p50_ms"] is None else f"{s['latency_p50_ms']:.0f}/{s['latency_p95_ms']:.0f} ms"
+    def ms(name):
+        p50, p95 = s[f"{name}_p50_ms"], s[f"{name}_p95_ms"]
+        return "-" if p50 is None else f"{p50:.0f}/{p95:.0f} ms"
     return (f"[{elapsed:5.1f} s] agents {s['agents']:3d} | forecasts {s['messages']['/crowd/forecasts']:4d} | "
             f"ADE {m(s['ade'])} m (CV {m(s['cv_ade'])}) over {s['scored']} | ACE {m(s['ace'])} m | "
-            f"latency p50/p95 {lat}")
+            f"latency p50/p95 {ms('latency')}, effects {ms('effects_latency')}")
 
 
 def cmd_demo(args) -> int:
@@ -113,7 +115,9 @@ def cmd_demo(args) -> int:
         executor.shutdown()
         summary = monitor.status()
         with monitor.lock:
-            pairs, latency, scene = list(monitor.scorer.effect_pairs), list(monitor.latency), monitor.last_scene
+            pairs, scene = list(monitor.scorer.effect_pairs), monitor.last_scene
+            latency = {"forecasts": [x * 1000 for x in monitor.latency],
+                       "effects": [x * 1000 for x in monitor.effects_latency]}
             writer.close()
         monitor.destroy_node()
         rclpy.try_shutdown()
@@ -128,11 +132,12 @@ def cmd_demo(args) -> int:
     write_json(args.out / "summary.json", summary)
     if args.json:
         write_json(args.json, summary)
-    online_summary(summary, scene, pairs, [x * 1000 for x in latency], args.out / "summary.png",
+    online_summary(summary, scene, pairs, latency, args.out / "summary.png",
                    title=f"causal-predict demo: {args.scenario}, {args.model}, {args.duration:g} s")
     print("summary:", json.dumps({k: summary[k] for k in ("scored", "ade", "fde", "cv_ade", "cv_fde", "ace",
                                                           "ace_nc", "ace_dc", "ace_ic", "latency_p50_ms",
-                                                          "latency_p95_ms")}, indent=1))
+                                                          "latency_p95_ms", "effects_latency_p50_ms",
+                                                          "effects_latency_p95_ms")}, indent=1))
     print(f"bag: {bag}  plot: {args.out / 'summary.png'}")
     if any(codes.values()):
         raise ValueError(f"a node did not shut down cleanly: {codes}")

@@ -77,3 +77,9 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
         result[key] = float(np.polyfit(true[m], est[m], 1)[0]) if m.sum() > 2 else None
     result["_pairs"] = {"true": true[pair], "estimated": est[pair], "category": cat[pair]}
     return result
+
+
+def latency_percentiles(name: str, seconds) -> dict:
+    """``{name}_p50_ms`` and ``{name}_p95_ms`` of latencies given in seconds (None without any)."""
+    ms = np.asarray(seconds, dtype=float) * 1000
+    return {f"{name}_p{q}_ms": float(np.percentile(ms, q)) if len(ms) else None for q in (50, 95)}

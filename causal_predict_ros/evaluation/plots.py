@@ -111,8 +111,9 @@ def forecast_scenes(past, future, forecasts, path: Path, title: str = "", column
     return out
 
 
-def online_summary(summary: dict, scene, effect_pairs, latency_ms, path: Path, title: str = "") -> Path:
-    """The demo's picture: the newest forecasts on the crowd, estimated against true effects, latency."""
+def online_summary(summary: dict, scene, effect_pairs, latency_ms: dict, path: Path, title: str = "") -> Path:
+    """The demo's picture: the newest forecasts on the crowd, estimated against true effects, and the
+    latency of each output (``latency_ms``: output name -> ms from tracks to that output)."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.4))
     ax = axes[0]
@@ -138,14 +139,14 @@ def online_summary(summary: dict, scene, effect_pairs, latency_ms, path: Path, t
     ax.set(xlabel="true effect (m)", ylabel="estimated effect (m)",
            title=f"online ACE {summary['ace']:.3f} m" if summary.get("ace") is not None else "online ACE")
     ax = axes[2]
-    if len(latency_ms):
-        ax.hist(latency_ms, bins=40, color="tab:purple")
-        ax.axvline(np.percentile(latency_ms, 50), c="k", ls="--", label="p50")
-        ax.axvline(np.percentile(latency_ms, 95), c="k", ls=":", label="p95")
-        ax.legend(fontsize=8)
+    for (name, ms), colour in zip(latency_ms.items(), ("tab:purple", "tab:red")):
+        if len(ms):
+            ax.hist(ms, bins=40, color=colour, alpha=0.6,
+                    label=f"{name}: p50 {np.percentile(ms, 50):.0f}, p95 {np.percentile(ms, 95):.0f} ms")
+    ax.legend(fontsize=8)
     ade = summary.get("ade")
     cv = summary.get("cv_ade")
-    ax.set(xlabel="tracks -> forecasts (ms)", ylabel="frames",
+    ax.set(xlabel="tracks -> output (ms)", ylabel="frames",
            title="latency" + (f"; ADE {ade:.2f} m (CV {cv:.2f} m)" if ade is not None and cv is not None else ""))
     fig.suptitle(title)
     fig.tight_layout()

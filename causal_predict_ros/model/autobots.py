@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-from . import frames
+from . import fast_layers, frames
 
 OBS, PRED = 8, 12
 
@@ -121,7 +121,7 @@ class SocialAttention(nn.Module):
         bias = geo[..., 0] if rows is None else geo[..., 0][rows][None]        # (B, V, M, T, N, h)
         scores = torch.einsum("bvmthd,bvjthd->bvmthj", q, k) / self.dh ** 0.5 + bias.transpose(-1, -2)
         scores = scores.masked_fill(~allowed[..., None, :], float("-inf"))
-        attn = torch.softmax(scores, dim=-1)
+        attn = fast_layers.softmax(scores)
         out_v = torch.einsum("bvmthj,bvjthd->bvmthd", attn, v).flatten(-2)
         if rows is None:
             out_g = torch.einsum("bvmthj,bvmtjhg->bvmthg", attn, geo[..., 1:]).flatten(-2)
@@ -225,20 +225,14 @@ class Forecaster(nn.Module):
     def decode(self, memory, pad):
         """Laplace location and scale (B, V, N, 12, 2) in each agent's frame."""
         B, V, N, T, d = memory.shape
-        q = self.queries.expand(B * V * N, PRED, d)
         mem = memory.reshape(B * V * N, T, d)
         mask = pad[:, None].expand(B, V, N, T).reshape(B * V * N, T)
-        layers = list(self.decoder)
-        if not self.training:
-            # The first layer's self-attention sees only the learned queries: the same for every agent,
-            # so at inference it runs once (nn.TransformerDecoderLayer's norm_first steps, unrolled).
-            first = layers.pop(0)
-            q0 = self.queries[None] + first._sa_block(first.norm1(self.queries[None]), None, None)
-            q = q0.expand(B * V * N, PRED, d)
-            q = q + first._mha_block(first.norm2(q), mem, None, mask)
-            q = q + first._ff_block(first.norm3(q))
-        for layer in layers:
-            q = layer(q, mem, memory_key_padding_mask=mask)
+        if self.training:
+            q = self.queries.expand(B * V * N, PRED, d)
+            for layer in self.decoder:
+                q = layer(q, mem, memory_key_padding_mask=mask)
+        else:
+            q = fast_layers.decode(list(self.decoder), self.queries, mem, mask)
         out = self.head(q).view(B, V, N, PRED, 4)
         return out[..., :2], torch.nn.functional.softplus(out[..., 2:]) + 1e-3
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 import threading
 import time
 
-import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2
 
+from ..evaluation.metrics import latency_percentiles
 from ..evaluation.online import OnlineScorer
 from ..io import crowd as tables
 from ..io.table import TableError
@@ -31,7 +31,8 @@ class DemoMonitor(Node):
             store = get_typestore(Stores.ROS2_JAZZY)
             self.connections = {t: writer.add_connection(t, kind, typestore=store) for t, kind in RECORDED.items()}
         self.track_arrival: dict[int, float] = {}
-        self.latency: list[float] = []
+        self.latency: list[float] = []            # tracks received -> forecasts received, s
+        self.effects_latency: list[float] = []    # tracks received -> effects received, s
         self.counts = dict.fromkeys(RECORDED, 0)
         self.agents = 0
         self.last_tracks = None
@@ -57,13 +58,15 @@ class DemoMonitor(Node):
                 elif topic == "/crowd/forecasts":
                     forecasts = tables.read_forecasts(msg)
                     if key in self.track_arrival:
-                        self.latency.append(now - self.track_arrival.pop(key))
+                        self.latency.append(now - self.track_arrival[key])
                     for old in [k for k in self.track_arrival if k < key - 10_000]:
                         del self.track_arrival[old]
                     self.scorer.add_forecasts(stamp, forecasts)
                     if self.last_tracks is not None:
                         self.last_scene = (*self.last_tracks, forecasts)
                 elif topic == "/crowd/causal_effects":
+                    if key in self.track_arrival:
+                        self.effects_latency.append(now - self.track_arrival[key])
                     self.scorer.add_effects(stamp, tables.read_effects(msg))
                 else:
                     self.scorer.add_truth(stamp, tables.read_effects(msg))
@@ -71,11 +74,11 @@ class DemoMonitor(Node):
                 self.get_logger().warning(f"{topic}: {e}", throttle_duration_sec=5.0)
 
     def status(self) -> dict:
+        """The scores so far, message counts, and latencies (p50, p95, samples) of forecasts and effects."""
         with self.lock:
             s = self.scorer.summary()
-            lat = np.array(self.latency) * 1000
-            s.update(agents=self.agents, messages=dict(self.counts),
-                     latency_p50_ms=float(np.percentile(lat, 50)) if len(lat) else None,
-                     latency_p95_ms=float(np.percentile(lat, 95)) if len(lat) else None,
-                     latency_samples=len(lat))
+            s.update(agents=self.agents, messages=dict(self.counts), latency_samples=len(self.latency),
+                     effects_samples=len(self.effects_latency), **latency_percentiles("latency", self.latency),
+                     **latency_percentiles("effects_latency", self.effects_latency))
             return s
+

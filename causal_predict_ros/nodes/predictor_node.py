@@ -1,13 +1,20 @@
 """predictor_node: forecasts and per-neighbour causal effects for the tracked crowd, at sensor rate.
 
 Every accepted tracks frame updates the id-keyed histories (tracking/history.py) and becomes the
-pending window; a worker thread predicts on the newest pending window only. A window replaced before
-the worker reached it is counted as skipped, so the node never queues stale work. Malformed frames
-(bad layout, NaN, duplicate ids, stamps going backwards) are rejected and counted; the node keeps
-serving the valid ones. Outputs carry the stamp of the tracks they were computed from.
+pending window. Two worker threads follow, each taking only the newest window waiting for it
+(nodes/newest.py: a window replaced before a worker reached it is counted as skipped, so the node
+never queues stale work):
+- the forecast worker runs one forward pass and publishes forecasts and their markers at once, which
+  is what a planner is waiting for;
+- the effects worker takes the newest forecast window once its previous removal pass is done, and
+  publishes every neighbour's effect and the causal-link markers. Effects therefore come at the rate
+  the CPU allows (every frame for small crowds), never delaying the forecasts behind them.
+Malformed frames (bad layout, NaN, duplicate ids, stamps going backwards) are rejected and counted; the
+node keeps serving the valid ones. Outputs carry the stamp of the tracks they were computed from.
 """
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections import deque
@@ -22,6 +29,7 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ..evaluation.metrics import latency_percentiles
 from ..io import crowd as tables
 from ..io import table
 from ..io.table import TableError
@@ -30,9 +38,11 @@ from ..model.predictor import Predictor
 from ..tracking.history import Associator, FrameError, TrackHistory
 from ..tracking.online import ROBOT_ID, OnlinePredictor
 from . import common
+from .newest import Newest
 
 INPUTS = ("pointcloud2", "markerarray", "posearray")
 ODOM_MAX_AGE = 0.5   # s: older robot odometry is not merged into a frame
+EFFECTS_NICENESS = 10  # the effects worker's CPU priority below the rest of the node
 # Ranking trained on `present` counterfactuals: the online question; it beat start-trained ranking on
 # present test labels in all three seeds (docs/results.md).
 DEFAULT_MODEL = "synthetic_ranking_present"
@@ -46,7 +56,8 @@ class PredictorNode(Node):
         odom = common.declare(self, "robot_odom_topic", "", "nav_msgs/Odometry of the robot (empty: none)")
         self.frame_id = common.declare(self, "frame_id", "map", "frame of the published messages")
         effects = common.declare(self, "effects", True, "estimate every neighbour's causal effect")
-        threads = common.declare(self, "threads", 2, "torch intra-op threads for inference", low=1, high=64)
+        threads = common.declare(self, "threads", 1, "torch intra-op threads of each inference worker (the "
+                                 "forecast and effects workers run side by side)", low=1, high=64)
         max_gap = common.declare(self, "max_gap", 1.0, "longest gap (s) interpolated inside a track",
                                  low=0.1, high=10.0)
         forget = common.declare(self, "forget_after", 2.0, "a track unseen this long (s) starts afresh",
@@ -69,17 +80,19 @@ class PredictorNode(Node):
             self.create_subscription(Odometry, odom, self.on_odom, 10)
         self.forecast_markers = common.MarkerIds("forecasts")
         self.link_markers = common.MarkerIds("causal_links")
-        # The newest window waiting for the worker, and what the diagnostics report.
-        self.pending = None
-        self.wake = threading.Condition()
-        self.running = True
-        self.received = self.predicted = self.skipped = self.rejected = 0
+        # The newest window waiting for each worker, and what the diagnostics report.
+        self.to_forecast, self.to_effects = Newest(), Newest()
+        self.received = self.predicted = self.with_effects = self.rejected = 0
         self.arrivals = deque(maxlen=200)       # wall times of accepted frames
-        self.latency = deque(maxlen=200)        # s from frame arrival to outputs published
+        self.latency = deque(maxlen=200)        # s from frame arrival to forecasts published
+        self.effects_latency = deque(maxlen=200)   # s from frame arrival to effects published
         self.agents = 0
         self.last_rejection = ""
-        self.worker = threading.Thread(target=self.work, name="inference", daemon=True)
-        self.worker.start()
+        self.workers = [threading.Thread(target=self.forecast_work, name="forecasts", daemon=True)]
+        if effects:
+            self.workers.append(threading.Thread(target=self.effects_work, name="effects", daemon=True))
+        for worker in self.workers:
+            worker.start()
         self.create_timer(1.0, self.on_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"model {model}, input {self.input}, effects {'on' if effects else 'off'}")
 
@@ -126,71 +139,83 @@ class PredictorNode(Node):
             self.get_logger().warning(f"rejected tracks frame: {e}", throttle_duration_sec=5.0)
             return
         self.arrivals.append(arrival)
-        with self.wake:
-            if self.pending is not None:
-                self.skipped += 1
-            self.pending = (window, header, arrival)
-            self.wake.notify()
+        self.to_forecast.put((window, header, arrival))
 
     # --- inference ---------------------------------------------------------------------------------
-    def work(self) -> None:
-        while True:
-            with self.wake:
-                while self.pending is None and self.running:
-                    self.wake.wait()
-                if not self.running:
-                    return
-                window, header, arrival = self.pending
-                self.pending = None
-            try:
-                result = self.online.predict(window)
-                self.publish(result, Header(stamp=header.stamp, frame_id=self.frame_id))
-            except Exception as e:                     # a failure must not kill the worker
-                self.get_logger().error(f"inference failed: {type(e).__name__}: {e}")
+    def forecast_work(self) -> None:
+        while (job := self.to_forecast.take()) is not None:
+            window, header, arrival = job
+            out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
+            if not self.run_stage("forecast", lambda: self.publish_forecasts(self.online.forecast(window), out_header)):
                 continue
             self.predicted += 1
             self.agents = len(window.ids)
             self.latency.append(time.perf_counter() - arrival)
+            if self.online.effects:
+                self.to_effects.put(job)
 
-    def publish(self, result, header: Header) -> None:
+    def effects_work(self) -> None:
+        # Effects are best-effort: at a lower CPU priority than the forecasts, the callbacks and DDS,
+        # which keep their latency when the removal passes fill every spare cycle (Linux: per thread).
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), EFFECTS_NICENESS)
+        except (AttributeError, OSError):
+            pass
+        while (job := self.to_effects.take()) is not None:
+            window, header, arrival = job
+            out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
+            if self.run_stage("effects", lambda: self.publish_effects(self.online.predict(window), out_header)):
+                self.with_effects += 1
+                self.effects_latency.append(time.perf_counter() - arrival)
+
+    def run_stage(self, name: str, stage) -> bool:
+        try:
+            stage()
+            return True
+        except Exception as e:                         # a failure must not kill the worker
+            self.get_logger().error(f"{name} failed: {type(e).__name__}: {e}")
+            return False
+
+    def publish_forecasts(self, result, header: Header) -> None:
         self.forecast_pub.publish(common.cloud(table.FORECASTS, tables.forecast_columns(result.ids, result.forecasts),
                                                header))
-        if result.effects is not None:
-            columns = tables.effect_columns(result.ids, result.positions, result.effects, result.category)
-            self.effects_pub.publish(common.cloud(table.EFFECTS, columns, header))
-        self.markers_pub.publish(self.markers(result, header))
+        self.markers_pub.publish(MarkerArray(markers=self.forecast_markers_of(result, header)))
 
-    def markers(self, result, header: Header) -> MarkerArray:
+    def publish_effects(self, result, header: Header) -> None:
+        columns = tables.effect_columns(result.ids, result.positions, result.effects, result.category)
+        self.effects_pub.publish(common.cloud(table.EFFECTS, columns, header))
+        self.markers_pub.publish(MarkerArray(markers=self.link_markers_of(result, header)))
+
+    def forecast_markers_of(self, result, header: Header) -> list[Marker]:
         has = np.isfinite(result.forecasts).all((-1, -2))
         out = self.forecast_markers.deletions(header, result.ids[has])
         for i, last, f in zip(result.ids[has], result.positions[has], result.forecasts[has]):
             m = common.marker(header, "forecasts", i, Marker.LINE_STRIP, 0.08, common.color(0.1, 0.8, 0.3))
             m.points = [common.point(*last)] + [common.point(x, y) for x, y in f]
             out.append(m)
-        links = []
-        if result.effects is not None:
-            m = common.marker(header, "causal_links", 0, Marker.LINE_LIST, 0.04, common.color(1, 0, 0))
-            i, j = np.nonzero(np.nan_to_num(result.effects) > 0.1)       # causal links only (REFERENCE rule)
-            for a, b in zip(i, j):
-                m.points += [common.point(*result.positions[b], 0.1), common.point(*result.positions[a], 0.1)]
-                c = common.effect_color(result.effects[a, b])
-                m.colors += [c, c]
-            links = [0] if m.points else []
-            out += self.link_markers.deletions(header, links)
-            if m.points:
-                out.append(m)
-        return MarkerArray(markers=out)
+        return out
+
+    def link_markers_of(self, result, header: Header) -> list[Marker]:
+        m = common.marker(header, "causal_links", 0, Marker.LINE_LIST, 0.04, common.color(1, 0, 0))
+        i, j = np.nonzero(np.nan_to_num(result.effects) > 0.1)       # causal links only (REFERENCE rule)
+        for a, b in zip(i, j):
+            m.points += [common.point(*result.positions[b], 0.1), common.point(*result.positions[a], 0.1)]
+            c = common.effect_color(result.effects[a, b])
+            m.colors += [c, c]
+        out = self.link_markers.deletions(header, [0] if m.points else [])
+        return out + [m] if m.points else out
 
     # --- diagnostics -------------------------------------------------------------------------------
     def on_diagnostics(self) -> None:
         now = time.perf_counter()
-        rate = sum(1 for t in self.arrivals if now - t <= 5.0) / 5.0
-        lat = np.array(self.latency) * 1000
+        # list(): a C-level copy, atomic under the GIL, while callbacks and workers append.
+        rate = sum(1 for t in list(self.arrivals) if now - t <= 5.0) / 5.0
         values = {"input_rate_hz": round(rate, 2), "agents": self.agents, "frames_received": self.received,
-                  "frames_predicted": self.predicted, "frames_skipped": self.skipped,
+                  "frames_predicted": self.predicted, "frames_skipped": self.to_forecast.skipped,
                   "frames_rejected": self.rejected, "history_resets": self.online.history.resets,
-                  "latency_p50_ms": round(float(np.percentile(lat, 50)), 1) if len(lat) else "",
-                  "latency_p95_ms": round(float(np.percentile(lat, 95)), 1) if len(lat) else "",
+                  **latency_ms("latency", list(self.latency)),
+                  "frames_with_effects": self.with_effects, "effect_frames_skipped": self.to_effects.skipped,
+                  **latency_ms("effects_latency", list(self.effects_latency)),
                   "last_rejection": self.last_rejection}
         level = DiagnosticStatus.OK if rate > 0 else DiagnosticStatus.WARN
         status = DiagnosticStatus(level=level, name="predictor_node", hardware_id="predictor",
@@ -199,10 +224,15 @@ class PredictorNode(Node):
         self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 
     def close(self) -> None:
-        with self.wake:
-            self.running = False
-            self.wake.notify()
-        self.worker.join(timeout=5.0)
+        for mailbox in (self.to_forecast, self.to_effects):
+            mailbox.close()
+        for worker in self.workers:
+            worker.join(timeout=5.0)
+
+
+def latency_ms(name: str, seconds) -> dict:
+    """Latency percentiles as diagnostics values: ms to 0.1, "" before the first sample."""
+    return {k: "" if v is None else round(v, 1) for k, v in latency_percentiles(name, seconds).items()}
 
 
 def main(args=None) -> int:

@@ -46,11 +46,16 @@ class OnlinePredictor:
         ids, hist = self.history.window()
         return Window(stamp, ids, hist)
 
+    def forecast(self, window: Window) -> FrameResult:
+        """Forecasts only (one forward pass): what a planner needs first."""
+        out = self.predictor.predict(window.history, effects=False)
+        return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, None, None)
+
     def predict(self, window: Window) -> FrameResult:
-        out = self.predictor.predict(window.history, effects=self.effects)
-        category = None
-        if out.effects is not None:
-            direct = neighbour_sets(window.history).any(axis=1)
-            category = categorise(out.effects, direct)
+        """Forecasts and, when this predictor estimates them, every neighbour's effect and its category."""
+        if not self.effects:
+            return self.forecast(window)
+        out = self.predictor.predict(window.history, effects=True)
+        direct = neighbour_sets(window.history).any(axis=1)
         return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, out.effects,
-                           category)
+                           categorise(out.effects, direct))

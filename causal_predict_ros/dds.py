@@ -31,10 +31,13 @@ def loopback_env(domain_id: int | None = None, base: dict | None = None) -> dict
     return env
 
 
-def node_command(module: str, remap: dict | None = None, **params) -> list[str]:
+def node_command(module: str, remap: dict | None = None, params_file=None, **params) -> list[str]:
     """The argv that runs one of our nodes (``simulator_node``, ``predictor_node``) in this Python, with
-    ROS parameters (``-p name:=value``) and topic remappings (``-r old:=new``)."""
+    a ROS parameters file (``--params-file``), parameters (``-p name:=value``) and topic remappings
+    (``-r old:=new``)."""
     args = [sys.executable, "-m", f"causal_predict_ros.nodes.{module}", "--ros-args"]
+    if params_file is not None:
+        args += ["--params-file", str(params_file)]
     for old, new in (remap or {}).items():
         args += ["-r", f"{old}:={new}"]
     for k, v in params.items():

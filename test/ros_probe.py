@@ -18,8 +18,9 @@ WAIT = 60.0   # s: the deadline for anything to happen on a loaded CI machine
 
 
 class NodeProcess:
-    def __init__(self, module: str, env: dict, remap: dict | None = None, **params):
-        self.proc = subprocess.Popen(node_command(module, remap, **params), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    def __init__(self, module: str, env: dict, remap: dict | None = None, params_file=None, **params):
+        self.proc = subprocess.Popen(node_command(module, remap, params_file, **params), env=env,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def stop(self) -> int:
         if self.proc.poll() is None:

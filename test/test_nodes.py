@@ -3,9 +3,11 @@ rates, parameter validation, recovery when the simulator restarts, malformed inp
 import os
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from causal_predict_ros.dds import loopback_env
 
@@ -16,6 +18,8 @@ import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Pose, PoseArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.srv import GetParameters  # noqa: E402
+from rclpy.parameter import parameter_value_to_python  # noqa: E402
 from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
@@ -25,6 +29,8 @@ from causal_predict_ros.io import crowd, table  # noqa: E402
 from causal_predict_ros.nodes.common import to_sec, to_time  # noqa: E402
 from causal_predict_ros.tracking.online import ROBOT_ID  # noqa: E402
 from ros_probe import NodeProcess, Probe  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -248,3 +254,21 @@ def test_simulator_sockets_stay_on_loopback_and_its_reset_service_answers(probe)
         assert future.result().success and "crowd reset" in future.result().message
     finally:
         sim.stop()
+
+
+@pytest.mark.parametrize("module", ["simulator_node", "predictor_node"])
+def test_the_launch_files_parameter_files_configure_the_nodes(probe, module):
+    """config/<node>.yaml, what launch/demo.launch.py passes: every key is a parameter the node declares
+    (a misspelt one would come back NOT_SET) and takes the file's value."""
+    path = ROOT / "config" / f"{module.removesuffix('_node')}.yaml"
+    wanted = yaml.safe_load(path.read_text())[module]["ros__parameters"]
+    node = NodeProcess(module, ENV, params_file=path)
+    try:
+        client = probe.node.create_client(GetParameters, f"/{module}/get_parameters")
+        assert client.wait_for_service(timeout_sec=60)
+        future = client.call_async(GetParameters.Request(names=list(wanted)))
+        probe.wait_until(future.done, f"{module}'s parameters")
+        got = dict(zip(wanted, (parameter_value_to_python(v) for v in future.result().values)))
+        assert got == wanted
+    finally:
+        assert node.stop() == 0

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from causal_predict_ros.io import crowd as tables
 from causal_predict_ros.sim import scenarios
 from causal_predict_ros.sim.engine import Crowd, rollout
 from causal_predict_ros.sim.params import SimParams
@@ -109,3 +110,16 @@ def test_online_prediction_with_few_agents(n):
     out = online.predict(window)
     assert out.forecasts.shape == (n, 12, 2) and out.effects.shape == (n, n) and out.category.shape == (n, n)
     assert np.isfinite(out.forecasts).all()
+
+
+def test_effects_on_an_agent_seen_once_are_left_out():
+    from causal_predict_ros import Predictor
+    from causal_predict_ros.tracking.online import OnlinePredictor
+    online = OnlinePredictor(Predictor.load("synthetic_ranking"))
+    for k in range(10):
+        online.add(0.4 * k, np.arange(3), np.stack([np.arange(3) * 2.0, np.full(3, 0.5 * k)], -1))
+    out = online.predict(online.add(4.0, np.arange(4), np.array([[0.0, 5.0], [2.0, 5.0], [4.0, 5.0], [1.0, 6.0]])))
+    assert np.isnan(out.effects[3]).all()                       # the newcomer: no effects on it
+    assert np.isfinite(out.effects[:3, 3]).all()                # its effects on the others stay
+    assert np.isfinite(out.forecasts[3]).all()                  # and it is still forecast
+    assert not (tables.effect_columns(out.ids, out.positions, out.effects, out.category)["agent_id"] == 3).any()

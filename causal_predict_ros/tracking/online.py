@@ -1,7 +1,8 @@
 """Online prediction from a stream of track frames: the path the predictor node and ``bag eval`` share.
 
 Frames go into a :class:`TrackHistory`; a window (ids, 0.4 s histories ending at the newest stamp)
-goes through :meth:`Predictor.predict`; each estimated effect gets a category by the simulator's rule
+goes through :meth:`Predictor.predict`; effects on agents seen at only one step are left out (NaN,
+so no table row); each estimated effect gets a category by the simulator's rule
 (non-causal / ambiguous / causal by size; direct when the neighbour was in the agent's visibility-
 filtered neighbour set during the observed history, indirect otherwise).
 """
@@ -16,6 +17,11 @@ from ..sim.visibility import neighbour_sets
 from .history import TrackHistory
 
 ROBOT_ID = 0xFFFFFFFF   # the robot's reserved agent id (odometry input)
+# Effects on an agent seen at fewer grid steps are not reported: with one position and no velocity its
+# forecast is a guess from the neighbours alone, and removing one moves the guess by metres where the
+# simulator's true effect is zero (on the live crowd, 87 of the 105 pairs estimated above 0.5 m with a
+# true effect below 0.02 m had a one-step agent: docs/tools/live_effects.py).
+MIN_STEPS_FOR_EFFECTS = 2
 
 
 @dataclass
@@ -56,6 +62,8 @@ class OnlinePredictor:
         if not self.effects:
             return self.forecast(window)
         out = self.predictor.predict(window.history, effects=True)
+        effects = out.effects
+        effects[np.isfinite(window.history).all(-1).sum(-1) < MIN_STEPS_FOR_EFFECTS] = np.nan
         direct = neighbour_sets(window.history).any(axis=1)
-        return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, out.effects,
-                           categorise(out.effects, direct))
+        return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, effects,
+                           categorise(effects, direct))

@@ -82,6 +82,38 @@ def interleaved(fns, repeats: int) -> list[np.ndarray]:
     return [np.array(t) * 1000 for t in times]
 
 
+def parts(predictor: Predictor, h: np.ndarray, repeats: int) -> dict:
+    """Mean ms per predict spent in each part of the removal pass, timed by wrapping the model's
+    methods (a separate pass: the wrappers add a little time of their own)."""
+    model, spent = predictor.model, {}
+    wrapped = [(model, "inputs", "inputs"), (model, "decode", "decode")]
+    wrapped += [(m, "forward", f"{kind}_{i}") for kind in ("temporal", "social")
+                for i, m in enumerate(getattr(model, kind))]
+
+    def timer(fn, key):
+        def timed_fn(*a, **k):
+            t = time.perf_counter()
+            out = fn(*a, **k)
+            spent[key] = spent.get(key, 0.0) + time.perf_counter() - t
+            return out
+        return timed_fn
+    for obj, name, key in wrapped:
+        setattr(obj, name, timer(getattr(obj, name), key))
+    try:
+        predictor.predict(h)
+        spent.clear()
+        t = time.perf_counter()
+        for _ in range(repeats):
+            predictor.predict(h)
+        total = time.perf_counter() - t
+    finally:
+        for obj, name, _ in wrapped:
+            delattr(obj, name)             # back to the class's method
+    out = {k: v / repeats * 1000 for k, v in spent.items()}
+    out["rest"] = total / repeats * 1000 - sum(out.values())
+    return {k: round(v, 2) for k, v in out.items()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="models/synthetic_ranking.pt")
@@ -102,7 +134,8 @@ def main() -> None:
                      "naive_loop_median_ms": float(np.median(loop)),
                      "speedup_vs_naive": float(np.median(loop) / np.median(batched)),
                      "forecasts_only_median_ms": float(np.median(forecasts_only)),
-                     "max_effect_difference_m": float(check)})
+                     "max_effect_difference_m": float(check),
+                     "parts_mean_ms": parts(predictor, h, args.repeats)})
         print(json.dumps(rows[-1]), flush=True)
     result = {"model": args.model, "torch_threads": args.threads, "torch": torch.__version__,
               "machine": machine(), "results": rows}

@@ -88,11 +88,12 @@ def test_sparse_removal_effects_equal_the_masked_batch(radius):
     keep[0, torch.arange(1, n + 1), torch.arange(n)] = False
     with torch.no_grad():
         mu = model(hist, valid, keep)["mu"][0]
-        fast_mu, effects = removal_effects(model, hist, valid)
+        runs = [removal_effects(model, hist, valid, merge) for merge in (None, True, False)]
     dense = (mu[1:] - mu[0]).norm(dim=-1).mean(-1).T          # [i, j]
     off = ~torch.eye(n, dtype=torch.bool)
-    assert (fast_mu - mu[0]).abs().max() < 1e-9
-    assert (effects - dense)[off].abs().max() < 1e-9
+    for fast_mu, effects in runs:                             # social calls chosen, merged, separate
+        assert (fast_mu - mu[0]).abs().max() < 1e-9
+        assert (effects - dense)[off].abs().max() < 1e-9
     if radius is not None:
         # Agents beyond the chain of radii are not recomputed: their effect is exactly zero.
         assert (effects[off] == 0).any() and (effects[off] > 1e-3).any()

@@ -16,7 +16,7 @@ from .autobots import PRED, Forecaster
 
 
 @torch.no_grad()
-def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor):
+def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, merge: bool | None = None):
     """One scene's forecasts and every removal's effect, computing only what each removal changes.
 
     hist (1, N, T, 2), valid (1, N, T). Returns world forecasts (N, 12, 2) and effects (N, N),
@@ -27,6 +27,8 @@ def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor):
 
     Variant 0 is the factual scene (every agent computed), variant j + 1 removes agent j; all of
     them go through each layer together, as flat rows in the order of ``changed.nonzero()``.
+    ``merge`` forces (True) or forbids (False) one social-attention call for the factual scene and
+    the removals together; by default it is chosen per layer (see below). The results are the same.
     """
     x0, pad, geo, links, origin, rot = model.inputs(hist, valid)
     _, N, T, d = x0.shape
@@ -59,10 +61,13 @@ def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor):
             where[v, i] = torch.arange(len(v), device=dev)
         reach = (links[layer][0].any(1) & ~torch.eye(N, dtype=torch.bool, device=dev)).float()  # [i, k]
         changed = (changed | ((changed | removed).float() @ reach.T > 0)) & keep
-        # Queries: the factual scene's agents, then each removal's changed agents, padded to the widest
-        # removal (the factual scene goes alone: its N rows would otherwise set every variant's width).
+        # Queries: each variant's changed agents, padded to the widest. The factual scene (all N agents)
+        # goes in a call of its own unless the removals are nearly as wide: one call fewer is worth
+        # up to a quarter of padding rows (small crowds, where the fixed cost per call dominates).
+        widest = int(changed[1:].sum(1).max()) if V > 1 else 0
+        merged = V * N <= 1.25 * (N + (V - 1) * widest) if merge is None else merge
         outs = []
-        for part in (slice(0, 1), slice(1, V)):
+        for part in [slice(0, V)] if merged else [slice(0, 1), slice(1, V)]:
             c = changed[part]
             count = c.sum(1)
             width = max(int(count.max()), 1)

@@ -2,7 +2,8 @@
 
 For 10, 30 and 60 walkers at 10 Hz, with and without effects, this process publishes synthetic tracks
 to a predictor_node process and times each forecast, and each effect matrix, against the publish time
-of its tracks (same stamp, same wall clock). It also reads the node's CPU use and memory from /proc. ``--soak S`` then runs
+of its tracks (same stamp, same wall clock). It also reads the node's CPU use and memory from /proc (with its child
+process, which computes the effects). ``--soak S`` then runs
 simulator_node and predictor_node together for S seconds (600 for the 10-minute check) and samples both
 processes' memory, to show it stays flat.
 
@@ -47,16 +48,36 @@ def node(module, **params):
     return subprocess.Popen(node_command(module, **params), env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
+def tree(pid: int) -> list[int]:
+    """pid and its descendants (predictor_node computes effects in a child process)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            children = task / "children"
+            if children.exists():
+                todo += [int(c) for c in children.read_text().split()]
+    return out
+
+
 def cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICKS
+    """User + system CPU seconds of pid and its descendants."""
+    total = 0.0
+    for p in tree(pid):
+        fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+        total += (int(fields[11]) + int(fields[12])) / TICKS
+    return total
 
 
 def rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return float("nan")
+    """Resident memory of pid and its descendants."""
+    total = 0.0
+    for p in tree(pid):
+        for line in Path(f"/proc/{p}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                total += int(line.split()[1]) / 1024
+    return total
 
 
 class Harness:

@@ -6,6 +6,6 @@ predictor_node:
     robot_odom_topic: ""      # nav_msgs/Odometry of the robot; empty for none
     frame_id: map
     effects: true             # estimate every neighbour's causal effect
-    threads: 1                # torch intra-op threads of each inference worker (forecasts, effects)
+    threads: 1                # torch intra-op threads of the forecast worker and of the effects process
     max_gap: 1.0              # s, longest gap interpolated inside a track
     forget_after: 2.0         # s, a track unseen this long starts afresh

@@ -6,7 +6,8 @@ pending window. Two worker threads follow, each taking only the newest window wa
 never queues stale work):
 - the forecast worker runs one forward pass and publishes forecasts and their markers at once, which
   is what a planner is waiting for;
-- the effects worker takes the newest forecast window once its previous removal pass is done, and
+- the effects worker takes the newest forecast window once its previous removal pass is done, has
+  the pass computed by a child process at a lower CPU priority (tracking/effects_process.py), and
   publishes every neighbour's effect and the causal-link markers. Effects therefore come at the rate
   the CPU allows (every frame for small crowds), never delaying the forecasts behind them.
 Malformed frames (bad layout, NaN, duplicate ids, stamps going backwards) are rejected and counted; the
@@ -14,7 +15,6 @@ node keeps serving the valid ones. Outputs carry the stamp of the tracks they we
 """
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections import deque
@@ -34,7 +34,8 @@ from ..io import crowd as tables
 from ..io import table
 from ..io.table import TableError
 from ..model.checkpoint import ModelLoadError
-from ..model.predictor import Predictor
+from ..model.predictor import Predictor, resolve_model
+from ..tracking.effects_process import EffectsProcess, EffectsProcessError
 from ..tracking.history import Associator, FrameError, TrackHistory
 from ..tracking.online import ROBOT_ID, OnlinePredictor
 from . import common
@@ -42,7 +43,7 @@ from .newest import Newest
 
 INPUTS = ("pointcloud2", "markerarray", "posearray")
 ODOM_MAX_AGE = 0.5   # s: older robot odometry is not merged into a frame
-EFFECTS_NICENESS = 10  # the effects worker's CPU priority below the rest of the node
+EFFECTS_NICENESS = 19  # the effects process takes only CPU that the rest of the node leaves
 # Ranking trained on `present` counterfactuals: the online question; it beat start-trained ranking on
 # present test labels in all three seeds (docs/results.md).
 DEFAULT_MODEL = "synthetic_ranking_present"
@@ -56,8 +57,8 @@ class PredictorNode(Node):
         odom = common.declare(self, "robot_odom_topic", "", "nav_msgs/Odometry of the robot (empty: none)")
         self.frame_id = common.declare(self, "frame_id", "map", "frame of the published messages")
         effects = common.declare(self, "effects", True, "estimate every neighbour's causal effect")
-        threads = common.declare(self, "threads", 1, "torch intra-op threads of each inference worker (the "
-                                 "forecast and effects workers run side by side)", low=1, high=64)
+        threads = common.declare(self, "threads", 1, "torch intra-op threads of the forecast worker and of the "
+                                 "effects process, which run side by side", low=1, high=64)
         max_gap = common.declare(self, "max_gap", 1.0, "longest gap (s) interpolated inside a track",
                                  low=0.1, high=10.0)
         forget = common.declare(self, "forget_after", 2.0, "a track unseen this long (s) starts afresh",
@@ -66,7 +67,14 @@ class PredictorNode(Node):
             predictor = Predictor.load(model, threads=threads)
         except ModelLoadError as e:
             raise ValueError(str(e)) from None
-        self.online = OnlinePredictor(predictor, effects, TrackHistory(max_gap=max_gap, forget_after=forget))
+        # Effects are best-effort, in a process of their own (tracking/effects_process.py): the
+        # forecasts, callbacks and DDS keep their latency however long a removal pass takes.
+        try:
+            self.effects_process = EffectsProcess(resolve_model(model), threads, EFFECTS_NICENESS) if effects else None
+        except EffectsProcessError as e:
+            raise ValueError(str(e)) from None
+        self.online = OnlinePredictor(predictor, effects, TrackHistory(max_gap=max_gap, forget_after=forget),
+                                      effects_predictor=self.effects_process)
         self.associator = Associator()
         self.forecast_pub = self.create_publisher(PointCloud2, "/crowd/forecasts", 10)
         self.effects_pub = self.create_publisher(PointCloud2, "/crowd/causal_effects", 10)
@@ -155,12 +163,6 @@ class PredictorNode(Node):
                 self.to_effects.put(job)
 
     def effects_work(self) -> None:
-        # Effects are best-effort: at a lower CPU priority than the forecasts, the callbacks and DDS,
-        # which keep their latency when the removal passes fill every spare cycle (Linux: per thread).
-        try:
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), EFFECTS_NICENESS)
-        except (AttributeError, OSError):
-            pass
         while (job := self.to_effects.take()) is not None:
             window, header, arrival = job
             out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
@@ -228,6 +230,8 @@ class PredictorNode(Node):
             mailbox.close()
         for worker in self.workers:
             worker.join(timeout=5.0)
+        if self.effects_process is not None:
+            self.effects_process.close()
 
 
 def latency_ms(name: str, seconds) -> dict:

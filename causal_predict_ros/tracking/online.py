@@ -42,8 +42,12 @@ class FrameResult:
 
 
 class OnlinePredictor:
-    def __init__(self, predictor, effects: bool = True, history: TrackHistory | None = None):
+    def __init__(self, predictor, effects: bool = True, history: TrackHistory | None = None,
+                 effects_predictor=None):
+        """``effects_predictor``: what computes the effects (default: ``predictor``; the node passes an
+        EffectsProcess), anything with ``predict(history, effects=True)``."""
         self.predictor, self.effects = predictor, effects
+        self.effects_predictor = effects_predictor or predictor
         self.history = history or TrackHistory()
 
     def add(self, stamp: float, ids, positions) -> Window:
@@ -61,7 +65,7 @@ class OnlinePredictor:
         """Forecasts and, when this predictor estimates them, every neighbour's effect and its category."""
         if not self.effects:
             return self.forecast(window)
-        out = self.predictor.predict(window.history, effects=True)
+        out = self.effects_predictor.predict(window.history, effects=True)
         effects = out.effects
         effects[np.isfinite(window.history).all(-1).sum(-1) < MIN_STEPS_FOR_EFFECTS] = np.nan
         direct = neighbour_sets(window.history).any(axis=1)

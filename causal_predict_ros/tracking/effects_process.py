@@ -1,0 +1,85 @@
+"""The removal pass (every neighbour's effect) in a process of its own, at a lower CPU priority.
+
+In a thread beside the forecasts it would share the interpreter lock with them, and a thread at a
+lower priority that holds the lock stalls every other thread of the node: a removal pass makes
+thousands of small calls, so that happens all the time. A process shares neither; it is loaded once,
+takes one history at a time over a pipe, and ends when its parent closes the pipe or dies.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+
+from ..model.predictor import Prediction
+
+
+class EffectsProcessError(RuntimeError):
+    """The effects process failed to start or died."""
+
+
+def _serve(model: str, threads: int, niceness: int, conn) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C reaches the whole group: the parent decides
+    os.nice(niceness)
+    from ..model.predictor import Predictor
+    try:
+        predictor = Predictor.load(model, threads=threads)
+    except Exception as e:                             # reported to the parent, which raises it
+        conn.send(f"{type(e).__name__}: {e}")
+        return
+    conn.send("ready")
+    while True:
+        try:
+            history = conn.recv()
+        except (EOFError, OSError):
+            return
+        try:
+            out = predictor.predict(history, effects=True)
+            conn.send((out.forecasts, out.effects))
+        except Exception as e:
+            conn.send(f"{type(e).__name__}: {e}")
+
+
+class EffectsProcess:
+    """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process."""
+
+    def __init__(self, model, threads: int = 1, niceness: int = 10):
+        ctx = multiprocessing.get_context("spawn")     # no fork of a process with DDS threads
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(str(model), threads, niceness, child), daemon=True,
+                                 name="causal-predict-effects")
+        self._proc.start()
+        child.close()
+        reply = self._receive()
+        if reply != "ready":
+            self.close()
+            raise EffectsProcessError(f"effects process could not load the model: {reply}")
+
+    def _receive(self):
+        try:
+            return self._conn.recv()
+        except (EOFError, OSError):
+            raise EffectsProcessError(f"effects process died (exit code {self._proc.exitcode})") from None
+
+    def predict(self, history, effects: bool = True) -> Prediction:
+        if not effects:
+            raise ValueError("EffectsProcess only computes effects; use the Predictor for forecasts")
+        try:
+            self._conn.send(history)
+        except (BrokenPipeError, OSError):
+            raise EffectsProcessError(f"effects process died (exit code {self._proc.exitcode})") from None
+        reply = self._receive()
+        if isinstance(reply, str):
+            raise EffectsProcessError(reply)
+        return Prediction(*reply)
+
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid
+
+    def close(self) -> None:
+        self._conn.close()                             # the child sees EOF and returns
+        self._proc.join(timeout=5.0)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join()

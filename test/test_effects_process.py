@@ -1,0 +1,31 @@
+"""The removal pass in a child process (tracking/effects_process.py): same numbers, clean ends."""
+import numpy as np
+import pytest
+
+from causal_predict_ros import Predictor
+from causal_predict_ros.model.predictor import resolve_model
+from causal_predict_ros.tracking.effects_process import EffectsProcess, EffectsProcessError
+
+
+def test_child_computes_what_the_predictor_computes_and_ends_on_close():
+    rng = np.random.default_rng(0)
+    history = np.cumsum(rng.normal(0, 0.3, (5, 8, 2)), axis=1)
+    history[2, :3] = np.nan
+    process = EffectsProcess(resolve_model("synthetic_ranking"), threads=1)
+    try:
+        got = process.predict(history)
+        with pytest.raises(EffectsProcessError, match="history must have shape"):
+            process.predict(history[:, :4])                  # an error is reported, the child goes on
+        again = process.predict(history)
+    finally:
+        process.close()
+    want = Predictor.load("synthetic_ranking").predict(history)
+    np.testing.assert_allclose(got.forecasts, want.forecasts, atol=1e-6)
+    np.testing.assert_allclose(got.effects, want.effects, atol=1e-6)
+    np.testing.assert_array_equal(again.effects, got.effects)
+    assert not process._proc.is_alive() and process._proc.exitcode == 0
+
+
+def test_a_model_the_child_cannot_load_is_one_clear_error(tmp_path):
+    with pytest.raises(EffectsProcessError, match="could not load the model"):
+        EffectsProcess(tmp_path / "missing.pt")

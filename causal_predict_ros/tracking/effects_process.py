@@ -43,7 +43,7 @@ def _serve(model: str, threads: int, niceness: int, conn) -> None:
 class EffectsProcess:
     """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process."""
 
-    def __init__(self, model, threads: int = 1, niceness: int = 10):
+    def __init__(self, model, threads: int = 1, niceness: int = 19):
         ctx = multiprocessing.get_context("spawn")     # no fork of a process with DDS threads
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, args=(str(model), threads, niceness, child), daemon=True,
@@ -72,10 +72,6 @@ class EffectsProcess:
         if isinstance(reply, str):
             raise EffectsProcessError(reply)
         return Prediction(*reply)
-
-    @property
-    def pid(self) -> int | None:
-        return self._proc.pid
 
     def close(self) -> None:
         self._conn.close()                             # the child sees EOF and returns

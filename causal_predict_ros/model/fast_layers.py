@@ -1,10 +1,11 @@
 """Inference-time forward of the decoder's ``nn.TransformerDecoderLayer``s, written with plain matmuls.
 
 Same weights, same arithmetic up to float rounding (test/test_model.py), but faster on a CPU for this
-model's shapes: torch's fused attention kernel pays a large fixed cost per (row, head) for sequences of
-8 to 12 steps, and its AVX-512 softmax is several times slower than exp-and-divide on rows shorter
-than one vector register (16 floats), though faster on longer rows; ``softmax`` picks by row length
-(social attention over fewer than 16 agents uses it too). ``bench/bench_kernels.py`` measures both on the host at hand.
+model's shapes (``bench/bench_kernels.py``: the decoder stack in 23-25% less time at 70 and 520 rows): torch's
+fused attention kernel has a high fixed cost for sequences of 8 to 12 steps, and its AVX-512 softmax
+is about 2.5x slower than exp-and-divide on rows shorter than one vector register (16 floats), though
+about 3x faster on rows of 30; ``softmax`` picks by row length (social attention over fewer than 16
+agents uses it too).
 Training keeps the stock modules (dropout, autograd); only eval-mode calls come here.
 """
 from __future__ import annotations

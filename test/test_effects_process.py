@@ -29,3 +29,17 @@ def test_child_computes_what_the_predictor_computes_and_ends_on_close():
 def test_a_model_the_child_cannot_load_is_one_clear_error(tmp_path):
     with pytest.raises(EffectsProcessError, match="could not load the model"):
         EffectsProcess(tmp_path / "missing.pt")
+
+
+def test_a_dead_child_fails_one_call_and_the_next_starts_a_new_one():
+    history = np.cumsum(np.random.default_rng(1).normal(0, 0.3, (4, 8, 2)), axis=1)
+    process = EffectsProcess(resolve_model("synthetic_ranking"), threads=1)
+    try:
+        want = process.predict(history).effects
+        process._proc.kill()
+        process._proc.join()
+        got = process.predict(history).effects                # this call finds it dead and starts anew
+        assert process.restarts == 1
+        np.testing.assert_array_equal(got, want)
+    finally:
+        process.close()

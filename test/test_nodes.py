@@ -272,3 +272,36 @@ def test_the_launch_files_parameter_files_configure_the_nodes(probe, module):
         assert got == wanted
     finally:
         assert node.stop() == 0
+
+
+def _effects_children(pid: int) -> list[int]:
+    """The node's effects processes (multiprocessing also starts a resource tracker beside them)."""
+    kids = [int(c) for task in Path(f"/proc/{pid}/task").glob("*") for c in (task / "children").read_text().split()]
+    return [k for k in kids if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()]
+
+
+def test_the_effects_process_is_restarted_when_it_dies(probe):
+    probe.listen("/crowd/causal_effects", PointCloud2)
+    probe.listen("/diagnostics", DiagnosticArray)
+    pred = NodeProcess("predictor_node", ENV, model="synthetic_ranking")
+    pub = probe.node.create_publisher(PointCloud2, "/crowd/tracks", 10)
+    t = 8000.0
+
+    def effects_after(stamp):
+        nonlocal t
+        t += 0.1
+        pub.publish(_cloud(t, *_walkers(t)))
+        time.sleep(0.05)
+        return any(to_sec(m.header.stamp) > stamp for m in probe.messages("/crowd/causal_effects"))
+    try:
+        probe.wait_for_subscriber(pub)
+        probe.wait_until(lambda: effects_after(8000.0), "the first effects")
+        (child,) = _effects_children(pred.proc.pid)
+        os.kill(child, 9)
+        killed_at = t
+        probe.wait_until(lambda: effects_after(killed_at + 0.5), "effects from a new effects process")
+        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("effects_process_restarts") == "1",
+                         "the restart in the diagnostics")
+        assert len(_effects_children(pred.proc.pid)) == 1
+    finally:
+        assert pred.stop() == 0

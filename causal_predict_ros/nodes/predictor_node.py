@@ -217,6 +217,7 @@ class PredictorNode(Node):
                   "frames_rejected": self.rejected, "history_resets": self.online.history.resets,
                   **latency_ms("latency", list(self.latency)),
                   "frames_with_effects": self.with_effects, "effect_frames_skipped": self.to_effects.skipped,
+                  "effects_process_restarts": self.effects_process.restarts if self.effects_process else 0,
                   **latency_ms("effects_latency", list(self.effects_latency)),
                   "last_rejection": self.last_rejection}
         level = DiagnosticStatus.OK if rate > 0 else DiagnosticStatus.WARN

@@ -41,12 +41,20 @@ def _serve(model: str, threads: int, niceness: int, conn) -> None:
 
 
 class EffectsProcess:
-    """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process."""
+    """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process.
+
+    A child found dead (killed, out of memory) is started anew before the next pass (``restarts``
+    counts them); a pass that it dies in raises EffectsProcessError."""
 
     def __init__(self, model, threads: int = 1, niceness: int = 19):
+        self._args = (str(model), threads, niceness)
+        self.restarts = 0
+        self._start()
+
+    def _start(self) -> None:
         ctx = multiprocessing.get_context("spawn")     # no fork of a process with DDS threads
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(str(model), threads, niceness, child), daemon=True,
+        self._proc = ctx.Process(target=_serve, args=(*self._args, child), daemon=True,
                                  name="causal-predict-effects")
         self._proc.start()
         child.close()
@@ -64,6 +72,10 @@ class EffectsProcess:
     def predict(self, history, effects: bool = True) -> Prediction:
         if not effects:
             raise ValueError("EffectsProcess only computes effects; use the Predictor for forecasts")
+        if not self._proc.is_alive():
+            self.close()
+            self._start()
+            self.restarts += 1
         try:
             self._conn.send(history)
         except (BrokenPipeError, OSError):

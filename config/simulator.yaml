@@ -8,3 +8,4 @@ simulator_node:
     real_time_factor: 1.0     # with publish_clock: simulated seconds per wall second
     ground_truth: true        # counterfactual effects on /crowd/causal_effects_gt every 0.4 s
     frame_id: map
+    warmup: 30.0              # s simulated before the first tracks (past the layout's start-up transient)

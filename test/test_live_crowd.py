@@ -44,3 +44,13 @@ def test_ground_truth_equals_resimulating_without_each_agent():
 def test_unknown_scenario_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown scenario"):
         LiveCrowd("mall", seed=0)
+
+
+def test_warmup_hands_out_the_crowd_it_would_have_after_that_long():
+    warm = LiveCrowd("open_area", 3, tick=0.1, warmup=20.0)
+    cold = LiveCrowd("open_area", 3, tick=0.1)
+    for _ in range(200):
+        cold.step()
+    assert abs(warm.time - 20.0) < 1e-9 and warm.replaced == cold.replaced > 0
+    a, b = warm.tracks(), cold.tracks()
+    assert np.array_equal(a[0], b[0]) and np.allclose(a[1], b[1])

@@ -46,7 +46,9 @@ class SimulatorNode(Node):
         self.ground_truth = common.declare(self, "ground_truth", True,
                                            "publish counterfactual causal effects on /crowd/causal_effects_gt")
         self.frame_id = common.declare(self, "frame_id", "map", "frame of every published message")
-        self.crowd = LiveCrowd(self.scenario, self.seed, tick=1.0 / self.rate_hz)
+        self.warmup = common.declare(self, "warmup", 30.0, "seconds simulated before the first tracks, past the "
+                                     "start-up transient of the scenario's layout", low=0.0, high=600.0)
+        self.crowd = self.new_crowd()
         self.lock = threading.Lock()
         self.tracks_pub = self.create_publisher(PointCloud2, "/crowd/tracks", 10)
         self.markers_pub = self.create_publisher(MarkerArray, "/crowd/markers", 10)
@@ -114,9 +116,12 @@ class SimulatorNode(Node):
             out.append(m)
         return MarkerArray(markers=out)
 
+    def new_crowd(self) -> LiveCrowd:
+        return LiveCrowd(self.scenario, self.seed, tick=1.0 / self.rate_hz, warmup=self.warmup)
+
     def on_reset(self, request, response):
         with self.lock:
-            self.crowd = LiveCrowd(self.scenario, self.seed, tick=1.0 / self.rate_hz)
+            self.crowd = self.new_crowd()
         response.success = True
         response.message = f"crowd reset: {int(self.crowd.present.sum())} agents"
         return response

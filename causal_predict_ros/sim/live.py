@@ -31,7 +31,12 @@ class GroundTruth:
 
 
 class LiveCrowd:
-    def __init__(self, scenario: str, seed: int, tick: float = 0.1, p: SimParams = SimParams()):
+    def __init__(self, scenario: str, seed: int, tick: float = 0.1, p: SimParams = SimParams(),
+                 warmup: float = 0.0):
+        """``warmup``: seconds simulated before the crowd is handed out. The scenario's layout starts every
+        walker at once, a transient unlike the steady crowd that arrivals keep up later (on the open area
+        the shipped model's ADE is 0.58 m against constant velocity's 0.53 m over the first 30 s, and
+        0.44 against 0.51 m over the 250 s after: docs/tools/live_effects.py --ade)."""
         if scenario not in scenarios.SAMPLERS:
             raise ValueError(f"unknown scenario {scenario!r}; choose one of {', '.join(scenarios.SCENARIOS)}")
         self.scenario, self.p = scenario, p
@@ -50,6 +55,8 @@ class LiveCrowd:
         ticks_per_frame = max(1, int(round(p.frame_dt / self.tick)))
         self.recent_neighbours = deque(maxlen=OBS_FRAMES * ticks_per_frame)
         self.replaced = 0
+        for _ in range(int(round(warmup / self.tick))):
+            self.step()
 
     def _new_id(self) -> int:
         i = self.next_id

@@ -5,7 +5,7 @@ loop runs one forward pass for the factual scene and one per removed agent (the 
 history deleted from the input), which is what the effect definition literally asks for. Both run in
 the same process, with torch's intra-op thread count set explicitly (default 2, the robot's budget).
 
-    .venv/bin/python bench/bench_predict.py --model models/synthetic_ranking.pt [--threads 2]
+    .venv/bin/python bench/bench_predict.py --model models/synthetic_ranking.pt [--threads 2] [--counts]
 """
 from __future__ import annotations
 
@@ -114,15 +114,49 @@ def parts(predictor: Predictor, h: np.ndarray, repeats: int) -> dict:
     return {k: round(v, 2) for k, v in out.items()}
 
 
+def counts(predictor: Predictor, h: np.ndarray) -> dict:
+    """What does not depend on the host: rows the removal pass decodes against the naive loop's, and
+    the operator events (torch.profiler, nested ones included) of one call with and without effects."""
+    from torch.profiler import profile
+    model, rows = predictor.model, []
+    decode = model.decode
+
+    def counted(memory, pad):
+        rows.append(memory.shape[2])
+        return decode(memory, pad)
+    model.decode = counted
+    try:
+        predictor.predict(h)
+    finally:
+        del model.decode
+    events = {}
+    for name, effects in (("with_effects", True), ("forecasts_only", False)):
+        with profile() as prof:
+            predictor.predict(h, effects=effects)
+        events[name] = sum(e.count for e in prof.key_averages())
+    n = len(h)
+    return {"agents": n, "variant_agent_pairs": (n + 1) * n, "rows_decoded": int(rows[0]),
+            "naive_rows_decoded": n * n, "operator_events": events}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="models/synthetic_ranking.pt")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=30)
-    ap.add_argument("--out", type=Path, default=Path("docs/benchmarks/predict.json"))
+    ap.add_argument("--counts", action="store_true",
+                    help="only the host-independent counts (rows decoded, operator events), to --out")
+    ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     predictor = Predictor.load(args.model, threads=args.threads)
     rng = np.random.default_rng(0)
+    if args.counts:
+        out = args.out or Path("docs/benchmarks/predict_counts.json")
+        rows = [counts(predictor, crowd(n, rng)) for n in (10, 30, 60)]
+        print("\n".join(json.dumps(r) for r in rows))
+        out.write_text(json.dumps({"model": args.model, "torch": torch.__version__, "results": rows}, indent=2) + "\n")
+        return
+    args.out = args.out or Path("docs/benchmarks/predict.json")
     rows = []
     for n in (10, 30, 60):
         h = crowd(n, rng)

@@ -81,4 +81,3 @@ class DemoMonitor(Node):
                      effects_samples=len(self.effects_latency), **latency_percentiles("latency", self.latency),
                      **latency_percentiles("effects_latency", self.effects_latency))
             return s
-

@@ -43,7 +43,6 @@ from .newest import Newest
 
 INPUTS = ("pointcloud2", "markerarray", "posearray")
 ODOM_MAX_AGE = 0.5   # s: older robot odometry is not merged into a frame
-EFFECTS_NICENESS = 19  # the effects process takes only CPU that the rest of the node leaves
 # Ranking trained on `present` counterfactuals: the online question; it beat start-trained ranking on
 # present test labels in all three seeds (docs/results.md).
 DEFAULT_MODEL = "synthetic_ranking_present"
@@ -70,7 +69,7 @@ class PredictorNode(Node):
         # Effects are best-effort, in a process of their own (tracking/effects_process.py): the
         # forecasts, callbacks and DDS keep their latency however long a removal pass takes.
         try:
-            self.effects_process = EffectsProcess(resolve_model(model), threads, EFFECTS_NICENESS) if effects else None
+            self.effects_process = EffectsProcess(resolve_model(model), threads) if effects else None
         except EffectsProcessError as e:
             raise ValueError(str(e)) from None
         self.online = OnlinePredictor(predictor, effects, TrackHistory(max_gap=max_gap, forget_after=forget),

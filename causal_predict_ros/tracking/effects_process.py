@@ -47,6 +47,7 @@ class EffectsProcess:
     counts them); a pass that it dies in raises EffectsProcessError."""
 
     def __init__(self, model, threads: int = 1, niceness: int = 19):
+        """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves."""
         self._args = (str(model), threads, niceness)
         self.restarts = 0
         self._start()

@@ -1,16 +1,22 @@
 """Latency of ``Predictor.predict`` with the full effect matrix, against the naive loop.
 
-Both are timed in turns (interleaved), so the ratio is fair on a host whose speed drifts. The naive
+Both are timed in turns (interleaved), so the ratio is fair on a host whose speed drifts, on several
+crowds per size (the speed-up reported is the median of the per-crowd ratios, each also listed). The naive
 loop runs one forward pass for the factual scene and one per removed agent (the agent's
 history deleted from the input), which is what the effect definition literally asks for. Both run in
 the same process, with torch's intra-op thread count set explicitly (default 2, the robot's budget).
 
     .venv/bin/python bench/bench_predict.py --model models/synthetic_ranking.pt [--threads 2] [--counts]
+    .venv/bin/python bench/bench_predict.py --layouts     # dense against sparse removal encoder
+    .venv/bin/python bench/bench_predict.py --allocator   # freed memory retained (the default) or not
 """
 from __future__ import annotations
 
 import argparse
 import json
+import resource
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -19,11 +25,12 @@ import torch
 
 from bench_labels import machine
 from causal_predict_ros import Predictor
+from causal_predict_ros.model import removal
 
 
-def crowd(n: int, rng) -> np.ndarray:
-    """n walkers at about 0.15 people per square metre, 8 steps of 0.4 s at 1-1.4 m/s."""
-    side = np.sqrt(n / 0.15)
+def crowd(n: int, rng, density: float = 0.15) -> np.ndarray:
+    """n walkers at about ``density`` people per square metre, 8 steps of 0.4 s at 1-1.4 m/s."""
+    side = np.sqrt(n / density)
     start = rng.uniform(-side / 2, side / 2, (n, 2))
     heading = rng.uniform(0, 2 * np.pi, n)
     speed = rng.uniform(1.0, 1.4, n)
@@ -139,15 +146,90 @@ def counts(predictor: Predictor, h: np.ndarray) -> dict:
             "naive_rows_decoded": n * n, "operator_events": events}
 
 
+def layouts(predictor: Predictor, repeats: int) -> list[dict]:
+    """The removal pass with its dense and its sparse encoder, in turns, over crowds of several sizes
+    and densities: the evidence behind removal.DENSE_MAX_IDLE_PAIRS."""
+    rng, rows = np.random.default_rng(1), []
+    for n in (6, 10, 15, 20, 30):
+        for density in (0.05, 0.15, 0.4):
+            hist, valid, _ = predictor._tensors(crowd(n, rng, density)[None])
+
+            def run(dense):
+                def call():
+                    with torch.inference_mode():
+                        return removal.removal_effects(predictor.model, hist, valid, dense=dense)
+                return call
+            idle = (n + 1) * n - int((run(None)()[1] != 0).sum()) - n    # unchanged = zero effect, factual row aside
+            dense, sparse = (float(np.median(t)) for t in interleaved([run(True), run(False)], repeats))
+            rows.append({"agents": n, "density_per_m2": density, "idle_pairs_upper_bound": idle,
+                         "dense_median_ms": round(dense, 2), "sparse_median_ms": round(sparse, 2),
+                         "dense_over_sparse": round(dense / sparse, 3)})
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def allocator_child(model: str, threads: int, retain: bool, repeats: int) -> dict:
+    """One process's effects and naive-loop medians, and page faults per predict, under one setting."""
+    predictor = Predictor.load(model, threads=threads, retain_memory=retain)
+    rng, out = np.random.default_rng(0), {"retain_memory": retain}
+    for n in (10, 30):
+        h = crowd(n, rng)
+        batched, loop = interleaved([lambda: predictor.predict(h), lambda: naive(predictor, h)], repeats)
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        for _ in range(repeats):
+            predictor.predict(h)
+        faults = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / repeats
+        out[str(n)] = {"effects_median_ms": round(float(np.median(batched)), 2),
+                       "naive_loop_median_ms": round(float(np.median(loop)), 2),
+                       "speedup_vs_naive": round(float(np.median(loop) / np.median(batched)), 2),
+                       "page_faults_per_predict": round(faults, 1)}
+    return out
+
+
+def allocator(args) -> list[dict]:
+    """The allocator setting can only be chosen once per process: fresh processes, alternating."""
+    rows = []
+    for _ in range(args.rounds):
+        for retain in (False, True):
+            cmd = [sys.executable, __file__, "--model", args.model, "--threads", str(args.threads),
+                   "--repeats", str(args.repeats), "--allocator-child", "retain" if retain else "default"]
+            rows.append(json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout))
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="models/synthetic_ranking.pt")
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--repeats", type=int, default=30, help="calls of each, per crowd")
+    ap.add_argument("--crowds", type=int, default=5, help="crowds per size; the speed-up is their median")
     ap.add_argument("--counts", action="store_true",
                     help="only the host-independent counts (rows decoded, operator events), to --out")
+    ap.add_argument("--layouts", action="store_true",
+                    help="only dense against sparse removal encoder over crowd sizes and densities, to --out")
+    ap.add_argument("--allocator", action="store_true",
+                    help="only retained against default freed memory, in alternating processes, to --out")
+    ap.add_argument("--rounds", type=int, default=3, help="processes per allocator setting")
+    ap.add_argument("--allocator-child", choices=("retain", "default"), help=argparse.SUPPRESS)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
+    if args.allocator_child:
+        print(json.dumps(allocator_child(args.model, args.threads, args.allocator_child == "retain", args.repeats)))
+        return
+    if args.allocator:
+        out = args.out or Path("docs/benchmarks/predict_allocator.json")
+        rows = allocator(args)
+        summary = {}
+        for retain in (False, True):
+            for n in ("10", "30"):
+                picked = [r[n] for r in rows if r["retain_memory"] == retain]
+                summary[f"{'retained' if retain else 'default'}_{n}_agents"] = {
+                    k: float(np.median([p[k] for p in picked])) for k in picked[0]}
+        out.write_text(json.dumps({"model": args.model, "torch_threads": args.threads, "torch": torch.__version__,
+                                   "machine": machine(), "median_over_processes": summary, "processes": rows},
+                                  indent=2) + "\n")
+        return
     predictor = Predictor.load(args.model, threads=args.threads)
     rng = np.random.default_rng(0)
     if args.counts:
@@ -156,20 +238,35 @@ def main() -> None:
         print("\n".join(json.dumps(r) for r in rows))
         out.write_text(json.dumps({"model": args.model, "torch": torch.__version__, "results": rows}, indent=2) + "\n")
         return
+    if args.layouts:
+        out = args.out or Path("docs/benchmarks/predict_layouts.json")
+        rows = layouts(predictor, args.repeats)
+        out.write_text(json.dumps({"model": args.model, "torch_threads": args.threads, "torch": torch.__version__,
+                                   "machine": machine(), "dense_max_idle_pairs": removal.DENSE_MAX_IDLE_PAIRS,
+                                   "results": rows}, indent=2) + "\n")
+        return
     args.out = args.out or Path("docs/benchmarks/predict.json")
     rows = []
     for n in (10, 30, 60):
-        h = crowd(n, rng)
-        batched, loop = interleaved([lambda: predictor.predict(h), lambda: naive(predictor, h)], args.repeats)
-        forecasts_only = timed(lambda: predictor.predict(h, effects=False), args.repeats)
-        check = np.nanmax(np.abs(predictor.predict(h).effects - naive(predictor, h)))
-        rows.append({"agents": n, "effects_median_ms": float(np.median(batched)),
+        # Several crowds per size: how many pairs a removal changes, hence the ratio, depends on the crowd.
+        crowds = [crowd(n, rng) for _ in range(args.crowds)]
+        batched, loop, ratios, check = [], [], [], 0.0
+        for h in crowds:
+            b, naive_ms = interleaved([lambda: predictor.predict(h), lambda: naive(predictor, h)], args.repeats)
+            batched.append(b)
+            loop.append(naive_ms)
+            ratios.append(float(np.median(naive_ms) / np.median(b)))
+            check = max(check, float(np.nanmax(np.abs(predictor.predict(h).effects - naive(predictor, h)))))
+        batched, loop = np.concatenate(batched), np.concatenate(loop)
+        forecasts_only = timed(lambda: predictor.predict(crowds[0], effects=False), args.repeats)
+        rows.append({"agents": n, "crowds": args.crowds, "effects_median_ms": float(np.median(batched)),
                      "effects_p95_ms": float(np.percentile(batched, 95)),
                      "naive_loop_median_ms": float(np.median(loop)),
-                     "speedup_vs_naive": float(np.median(loop) / np.median(batched)),
+                     "speedup_vs_naive": float(np.median(ratios)),
+                     "speedup_vs_naive_per_crowd": [round(r, 2) for r in ratios],
                      "forecasts_only_median_ms": float(np.median(forecasts_only)),
-                     "max_effect_difference_m": float(check),
-                     "parts_mean_ms": parts(predictor, h, args.repeats)})
+                     "max_effect_difference_m": check,
+                     "parts_mean_ms": parts(predictor, crowds[0], args.repeats)})
         print(json.dumps(rows[-1]), flush=True)
     result = {"model": args.model, "torch_threads": args.threads, "torch": torch.__version__,
               "machine": machine(), "results": rows}

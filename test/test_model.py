@@ -88,10 +88,11 @@ def test_sparse_removal_effects_equal_the_masked_batch(radius):
     keep[0, torch.arange(1, n + 1), torch.arange(n)] = False
     with torch.no_grad():
         mu = model(hist, valid, keep)["mu"][0]
-        runs = [removal_effects(model, hist, valid, merge) for merge in (None, True, False)]
+        runs = [removal_effects(model, hist, valid, merge, dense=False) for merge in (None, True, False)]
+        runs += [removal_effects(model, hist, valid, dense=True), removal_effects(model, hist, valid)]
     dense = (mu[1:] - mu[0]).norm(dim=-1).mean(-1).T          # [i, j]
     off = ~torch.eye(n, dtype=torch.bool)
-    for fast_mu, effects in runs:                             # social calls chosen, merged, separate
+    for fast_mu, effects in runs:     # sparse (social calls chosen, merged, separate), dense, chosen
         assert (fast_mu - mu[0]).abs().max() < 1e-9
         assert (effects - dense)[off].abs().max() < 1e-9
     if radius is not None:

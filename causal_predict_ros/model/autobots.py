@@ -201,26 +201,30 @@ class Forecaster(nn.Module):
         """Encoded histories (B, V, N, T, d) and the frames. hist (B, N, T, 2) world, NaN allowed where
         invalid; valid (B, N, T); keep (B, V, N) which agents each variant keeps (default: one variant
         with every agent that has an observation)."""
-        x, pad, geo, links, origin, rot = self.inputs(hist, valid)
-        B, N, T, _ = x.shape
+        inputs = self.inputs(hist, valid)
         if keep is None:
             keep = valid.any(-1)[:, None]
+        x = self.encode_inputs(inputs, keep)
+        return x, inputs[4], inputs[5], inputs[1]
+
+    def encode_inputs(self, inputs, keep):
+        """``encode`` of precomputed ``inputs``: (B, V, N, T, d) for keep (B, V, N)."""
+        x, pad, geo, links, _, _ = inputs
+        B, N, T, _ = x.shape
         V = keep.shape[1]
-        eye = torch.eye(N, dtype=torch.bool, device=hist.device)[:, None, :]
-        x = x[:, None].expand(B, V, N, T, x.shape[-1])
+        eye = torch.eye(N, dtype=torch.bool, device=x.device)[:, None, :]
+        # The first temporal layer sees one agent at a time, so it is the same in every variant, and so
+        # are the first social layer's queries, keys and values: x keeps a variant axis of 1 until the
+        # keep-masks of that layer's attention broadcast it to V.
+        x = x[:, None]
         for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
-            if layer == 0 and V > 1:
-                # The first temporal layer sees one agent at a time: the same in every variant.
-                x = temporal(x[:, 0].reshape(B * N, T, -1), src_key_padding_mask=pad.reshape(B * N, T))
-                x = x.view(B, 1, N, T, -1).expand(B, V, N, T, x.shape[-1])
-            else:
-                x = temporal(x.reshape(B * V * N, T, -1),
-                             src_key_padding_mask=pad[:, None].expand(B, V, N, T).reshape(B * V * N, T))
-                x = x.view(B, V, N, T, -1)
+            W = x.shape[1]
+            x = temporal(x.reshape(B * W * N, T, -1),
+                         src_key_padding_mask=pad[:, None].expand(B, W, N, T).reshape(B * W * N, T))
+            x = x.view(B, W, N, T, -1)
             allowed = (links[layer][:, None] & keep[:, :, None, None, :]) | eye
-            kv = social.keys_values(x[:, :1] if layer == 0 else x)
-            x = social(x, kv, geo[layer][:, None], allowed)
-        return x, origin, rot, pad
+            x = social(x, social.keys_values(x), geo[layer][:, None], allowed)
+        return x.expand(B, V, *x.shape[2:])
 
     def decode(self, memory, pad):
         """Laplace location and scale (B, V, N, 12, 2) in each agent's frame."""

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from . import checkpoint
+from . import allocator, checkpoint
 from .removal import removal_effects
 from .autobots import OBS, PRED
 
@@ -35,10 +35,14 @@ class Predictor:
         self.metadata = metadata or {}
 
     @classmethod
-    def load(cls, path, threads: int | None = None) -> "Predictor":
-        """Load a checkpoint (raises ModelLoadError). ``threads`` sets torch's intra-op thread count."""
+    def load(cls, path, threads: int | None = None, retain_memory: bool = True) -> "Predictor":
+        """Load a checkpoint (raises ModelLoadError). ``threads`` sets torch's intra-op thread count;
+        ``retain_memory`` has this process keep freed memory for the next call (allocator.py: the
+        removal pass runs faster without page faults, at its peak resident size)."""
         if threads is not None:
             torch.set_num_threads(int(threads))
+        if retain_memory:
+            allocator.retain_freed_memory()
         model, metadata = checkpoint.load(resolve_model(path))
         return cls(model, metadata)
 

@@ -3,8 +3,9 @@
 With a social-attention radius (ModelConfig.social_radius), deleting agent j from the input changes
 agent i's encoding only if a chain of social links, one per encoder layer, joins them. The removals
 therefore run as sparse rows: per layer, only the (variant, agent) pairs whose state differs from the
-factual one are recomputed, with keys from the factual scene except where those changed too. The
-result equals the dense masked batch (Forecaster.forward with one keep-mask per removal) and deleting
+factual one are recomputed, with keys from the factual scene except where those changed too (in small
+crowds, where nearly every pair changes, the dense masked batch is cheaper and is used instead), and
+only the changed pairs are decoded. The result equals the dense masked batch (Forecaster.forward with one keep-mask per removal) and deleting
 j's history (test/test_model.py: 1e-9 in float64); it is what ``Predictor.predict`` uses.
 """
 from __future__ import annotations
@@ -15,32 +16,76 @@ from . import frames
 from .autobots import PRED, Forecaster
 
 
+# The dense masked batch computes every (variant, agent) pair but gathers nothing; the sparse rows skip
+# the unchanged pairs at the price of more, smaller operations. Dense is faster while it computes at
+# most this many unchanged pairs (bench/bench_predict.py --layouts: crowds of 6 to 30 at three densities).
+DENSE_MAX_IDLE_PAIRS = 100
+
+
 @torch.no_grad()
-def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, merge: bool | None = None):
+def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, merge: bool | None = None,
+                    dense: bool | None = None):
     """One scene's forecasts and every removal's effect, computing only what each removal changes.
 
     hist (1, N, T, 2), valid (1, N, T). Returns world forecasts (N, 12, 2) and effects (N, N),
     [i, j] = mean distance over the 12 steps between i's forecast with and without agent j. Removing
     j changes agent i only if a chain of social links (one per encoder layer, ``social_radius``)
     joins them; every other forecast is the factual one, so its effect is exactly 0 and is not
-    recomputed. Equal to ``forward`` with one key-masked variant per agent (test/test_model.py).
+    decoded. Equal to ``forward`` with one key-masked variant per agent (test/test_model.py).
 
-    Variant 0 is the factual scene (every agent computed), variant j + 1 removes agent j; all of
-    them go through each layer together, as flat rows in the order of ``changed.nonzero()``.
-    ``merge`` forces (True) or forbids (False) one social-attention call for the factual scene and
-    the removals together; by default it is chosen per layer (see below). The results are the same.
+    Variant 0 is the factual scene (every agent computed), variant j + 1 removes agent j. The encoder
+    runs either dense (``Forecaster.encode_inputs`` with one keep-mask per variant) or sparse
+    (``_sparse_encoder``: per layer only the changed pairs, as flat rows); ``dense`` forces one or the
+    other, by default the dense one where it would compute at most DENSE_MAX_IDLE_PAIRS unchanged
+    pairs (small or tight crowds, where gathering rows costs more than it saves). ``merge`` is the sparse encoder's
+    (see there). Every choice gives the same results; only the decoder always takes just the changed rows.
     """
-    x0, pad, geo, links, origin, rot = model.inputs(hist, valid)
-    _, N, T, d = x0.shape
-    dev = hist.device
+    inputs = model.inputs(hist, valid)
+    x0, pad, geo, links, origin, rot = inputs
+    N, dev = x0.shape[1], hist.device
     seen = valid[0].any(-1)
-    every = torch.arange(N, device=dev)
     removed = torch.cat([torch.zeros(1, N, dtype=torch.bool, device=dev), torch.eye(N, dtype=torch.bool,
                                                                                    device=dev)])   # (V, N)
     V = N + 1
     keep = seen[None] & ~removed
-    changed = torch.zeros(V, N, dtype=torch.bool, device=dev)
+    # changes[layer] (V, N): the (variant, agent) states that differ from the factual ones after that
+    # layer (variant 0, the factual scene, counts as changed: all of it is computed).
+    changes, changed = [], torch.zeros(V, N, dtype=torch.bool, device=dev)
     changed[0] = seen
+    for layer in range(len(model.social)):
+        reach = (links[layer][0].any(1) & ~torch.eye(N, dtype=torch.bool, device=dev)).float()  # [i, k]
+        changed = (changed | ((changed | removed).float() @ reach.T > 0)) & keep
+        changes.append(changed)
+    if dense is None:
+        dense = V * N - int(changed.sum()) <= DENSE_MAX_IDLE_PAIRS
+    if dense:
+        v, i = changed.nonzero(as_tuple=True)
+        rows_out = model.encode_inputs(inputs, keep[None])[0][v, i]
+    else:
+        rows_out = _sparse_encoder(model, inputs, changes, keep, merge)
+    v, i = changed.nonzero(as_tuple=True)
+    mu_rows, _ = model.decode(rows_out[None, None], pad[0, i][None])
+    mu_rows = mu_rows[0, 0]
+    mu = torch.zeros(N, PRED, 2, dtype=x0.dtype, device=dev)
+    mu[i[v == 0]] = mu_rows[v == 0]
+    effects = torch.zeros(N, N, dtype=x0.dtype, device=dev)
+    cf = v > 0
+    effects[i[cf], v[cf] - 1] = (mu_rows[cf] - mu[i[cf]]).norm(dim=-1).mean(-1)
+    mu_world = frames.to_world(mu, origin[0], rot[0])
+    return mu_world, effects
+
+
+def _sparse_encoder(model: Forecaster, inputs, changes, keep, merge):
+    """The encoder's output rows of the changed (variant, agent) pairs, in ``changes[-1].nonzero()``
+    order, each layer computing only the pairs that ``changes`` marks for it, with keys from the factual
+    scene except where those changed too.
+
+    ``merge`` forces (True) or forbids (False) one social-attention call for the factual scene and
+    the removals together; by default it is chosen per layer (see below)."""
+    x0, pad, geo, links, _, _ = inputs
+    _, N, T, d = x0.shape
+    V, dev = len(keep), x0.device
+    every = torch.arange(N, device=dev)
     rows_out = None
     for layer, (temporal, social) in enumerate(zip(model.temporal, model.social)):
         if layer == 0:
@@ -49,7 +94,7 @@ def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, 
             kv = social.keys_values(base[None, None])
             state = None
         else:
-            v, i = changed.nonzero(as_tuple=True)
+            v, i = changes[layer - 1].nonzero(as_tuple=True)
             state = temporal(rows_out, src_key_padding_mask=pad[0, i])              # (R, T, d)
             base = torch.zeros(N, T, d, dtype=state.dtype, device=dev)
             base[i[v == 0]] = state[v == 0]                                         # the factual states
@@ -59,8 +104,7 @@ def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, 
             kv = [t[None] for t in kv]
             where = torch.full((V, N), -1, dtype=torch.long, device=dev)
             where[v, i] = torch.arange(len(v), device=dev)
-        reach = (links[layer][0].any(1) & ~torch.eye(N, dtype=torch.bool, device=dev)).float()  # [i, k]
-        changed = (changed | ((changed | removed).float() @ reach.T > 0)) & keep
+        changed = changes[layer]
         # Queries: each variant's changed agents, padded to the widest. The factual scene (all N agents)
         # goes in a call of its own unless the removals are nearly as wide: one call fewer is worth
         # up to a quarter of padding rows (small crowds, where the fixed cost per call dominates).
@@ -81,13 +125,4 @@ def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, 
             part_kv = [t if t.shape[1] == 1 else t[:, part] for t in kv]
             outs.append(social(query[None], part_kv, geo[layer][0], allowed[None], select=real[None], rows=rows))
         rows_out = torch.cat(outs)
-    v, i = changed.nonzero(as_tuple=True)
-    mu_rows, _ = model.decode(rows_out[None, None], pad[0, i][None])
-    mu_rows = mu_rows[0, 0]
-    mu = torch.zeros(N, PRED, 2, dtype=x0.dtype, device=dev)
-    mu[i[v == 0]] = mu_rows[v == 0]
-    effects = torch.zeros(N, N, dtype=x0.dtype, device=dev)
-    cf = v > 0
-    effects[i[cf], v[cf] - 1] = (mu_rows[cf] - mu[i[cf]]).norm(dim=-1).mean(-1)
-    mu_world = frames.to_world(mu, origin[0], rot[0])
-    return mu_world, effects
+    return rows_out

@@ -1,11 +1,14 @@
 """The forecaster: counterfactuals by masking are exact, the Predictor API, safe checkpoint loading."""
 
+import resource
+import sys
+
 import numpy as np
 import pytest
 import torch
 
 from causal_predict_ros import Predictor
-from causal_predict_ros.model import checkpoint
+from causal_predict_ros.model import allocator, checkpoint
 from causal_predict_ros.model.autobots import Forecaster, ModelConfig
 from causal_predict_ros.model.checkpoint import ModelLoadError
 from causal_predict_ros.model.removal import removal_effects
@@ -207,3 +210,18 @@ def test_inference_decoder_shortcut_equals_the_layers():
         model.training = True          # the layer-by-layer path; the layers themselves stay in eval mode
         layers, _ = model.decode(memory, pad)
     assert (shortcut - layers).abs().max() < 1e-6
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_loaded_predictor_does_not_page_fault_on_each_removal_pass(model_file):
+    # glibc's defaults map or trim the pass's large blocks anew each call (hundreds of faults at 12
+    # agents); with freed memory kept, repeated calls reuse the same pages.
+    p = Predictor.load(model_file)
+    assert allocator.retain_freed_memory()
+    h = _scene(12, seed=4)
+    for _ in range(3):
+        p.predict(h)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(10):
+        p.predict(h)
+    assert (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 10 < 100

@@ -18,7 +18,7 @@ def test_child_computes_what_the_predictor_computes_and_ends_on_close():
             process.predict(history[:, :4])                  # an error is reported, the child goes on
         again = process.predict(history)
     finally:
-        process.close()
+        process.close(timeout=120.0)        # at nice 19 beside busy processes, even exiting takes a while
     want = Predictor.load("synthetic_ranking").predict(history)
     np.testing.assert_allclose(got.forecasts, want.forecasts, atol=1e-6)
     np.testing.assert_allclose(got.effects, want.effects, atol=1e-6)

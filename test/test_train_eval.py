@@ -35,7 +35,7 @@ def _rows(run):
         return list(csv.DictReader(f))
 
 
-@pytest.mark.parametrize("method", ["baseline", "augment", "contrastive", "ranking"])
+@pytest.mark.parametrize("method", ["baseline", "augment", "contrastive", "ranking", "counterfactual"])
 def test_train_each_method(tmp_path, data, method):
     run = tmp_path / "run"
     r = run_cli("train", "--config", _config(tmp_path, data, method), "--out", run, "--set", f"model={TINY}",
@@ -46,6 +46,22 @@ def test_train_each_method(tmp_path, data, method):
     assert len(rows) == 1 and float(rows[0]["val_ade"]) > 0
     if method in ("contrastive", "ranking"):
         assert float(rows[0]["reg_loss"]) >= 0
+
+
+def test_counterfactual_sample_always_holds_a_causal_and_a_non_causal_neighbour():
+    import numpy as np
+    from causal_predict_ros.train.data import SceneSet, counterfactual_batch
+    n = 6
+    effects = np.zeros((1, n, n), dtype=np.float32)
+    effects[0, 0] = [0.0, 0.0, 0.5, 0.01, 0.3, 0.05]     # non-causal: 1, 3; causal: 2, 4; ambiguous: 5
+    present = np.ones((1, n), dtype=bool)
+    scenes = SceneSet(np.zeros((1, n, 8, 2)), np.zeros((1, n, 12, 2)), present, None, effects, None)
+    for seed in range(20):
+        rows, agents = counterfactual_batch(scenes, np.array([0]), 2, np.random.default_rng(seed))
+        assert list(rows) == [0, 0] and 0 not in agents
+        assert {int(a) for a in agents} & {1, 3} and {int(a) for a in agents} & {2, 4}
+    rows, agents = counterfactual_batch(scenes, np.array([0]), 0, np.random.default_rng(0))
+    assert sorted(agents) == [1, 2, 3, 4, 5]                  # 0 or less: every neighbour
 
 
 def test_resume_continues_and_eval_reports(tmp_path, data):

@@ -202,10 +202,10 @@ class Forecaster(nn.Module):
         invalid; valid (B, N, T); keep (B, V, N) which agents each variant keeps (default: one variant
         with every agent that has an observation)."""
         inputs = self.inputs(hist, valid)
+        _, pad, _, _, origin, rot = inputs
         if keep is None:
             keep = valid.any(-1)[:, None]
-        x = self.encode_inputs(inputs, keep)
-        return x, inputs[4], inputs[5], inputs[1]
+        return self.encode_inputs(inputs, keep), origin, rot, pad
 
     def encode_inputs(self, inputs, keep):
         """``encode`` of precomputed ``inputs``: (B, V, N, T, d) for keep (B, V, N)."""

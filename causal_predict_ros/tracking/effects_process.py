@@ -86,9 +86,11 @@ class EffectsProcess:
             raise EffectsProcessError(reply)
         return Prediction(*reply)
 
-    def close(self) -> None:
+    def close(self, timeout: float = 5.0) -> None:
+        """Close the pipe, so the child returns; kill it if it has not within ``timeout`` seconds (at
+        nice 19 on a saturated machine it may get too little CPU even to exit)."""
         self._conn.close()                             # the child sees EOF and returns
-        self._proc.join(timeout=5.0)
+        self._proc.join(timeout=timeout)
         if self._proc.is_alive():
             self._proc.kill()
             self._proc.join()

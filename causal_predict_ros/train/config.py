@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..model.autobots import ModelConfig
 
-METHODS = ("baseline", "augment", "contrastive", "ranking")
+METHODS = ("baseline", "augment", "contrastive", "ranking", "counterfactual")
 
 
 class ConfigError(ValueError):

@@ -38,14 +38,17 @@ def _rows(run):
 @pytest.mark.parametrize("method", ["baseline", "augment", "contrastive", "ranking", "counterfactual"])
 def test_train_each_method(tmp_path, data, method):
     run = tmp_path / "run"
-    r = run_cli("train", "--config", _config(tmp_path, data, method), "--out", run, "--set", f"model={TINY}",
-                "--quiet")
+    extra = {"effect_weight": 100.0} if method == "counterfactual" else {}
+    r = run_cli("train", "--config", _config(tmp_path, data, method, **extra), "--out", run, "--set",
+                f"model={TINY}", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     assert (run / "best.pt").exists() and (run / "last.pt").exists()
     rows = _rows(run)
     assert len(rows) == 1 and float(rows[0]["val_ade"]) > 0
     if method in ("contrastive", "ranking"):
         assert float(rows[0]["reg_loss"]) >= 0
+    if method == "counterfactual":                       # the effect loss, on every batch with a removal
+        assert float(rows[0]["reg_loss"]) > 0
 
 
 def test_counterfactual_sample_always_holds_a_causal_and_a_non_causal_neighbour():

@@ -27,6 +27,7 @@ class TrainConfig:
     grad_clip: float = 1.0
     ade_fde_weight: float = 100.0
     regulariser_weight: float = 1000.0
+    effect_weight: float = 0.0            # counterfactual only: weight of losses.effect_loss (its reg_loss)
     cf_per_scene: int = 8                 # counterfactuals of the ego per scene for the regulariser
     temperature: float = 0.2
     margin: float = 0.001
@@ -54,6 +55,8 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     for name in ("epochs", "batch_size", "threads", "val_scenes"):
         if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
             raise ConfigError(f"{name} must be a positive integer, not {getattr(cfg, name)!r}")
+    if not isinstance(cfg.effect_weight, (int, float)) or cfg.effect_weight < 0:
+        raise ConfigError(f"effect_weight must be a number of at least 0, not {cfg.effect_weight!r}")
     for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight"):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) <= 0:
             raise ConfigError(f"{name} must be a positive number, not {getattr(cfg, name)!r}")

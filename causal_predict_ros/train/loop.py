@@ -103,12 +103,17 @@ class TrainingObjective(torch.nn.Module):
                 cf = scenes.cf[idx[rows], agents].astype(np.float32)               # (M, N, 20, 2)
                 cf_past, cf_valid = to_tensors(_hide(cf[:, :, :OBS], hidden[rows]))
                 cf_target = torch.from_numpy(np.isfinite(cf[:, :, 8:]).all((-1, -2)))
-                aug, _ = losses.prediction_loss(model(cf_past, cf_valid), torch.from_numpy(cf[:, :, 8:]), cf_target,
-                                                cfg.ade_fde_weight)
+                cf_future = torch.from_numpy(cf[:, :, 8:])
+                cf_out = model(cf_past, cf_valid)
+                aug, _ = losses.prediction_loss(cf_out, cf_future, cf_target, cfg.ade_fde_weight)
                 pred = (pred + aug) / 2
+                if cfg.method == "counterfactual" and cfg.effect_weight > 0:
+                    reg = losses.effect_loss(out["mu"][rows, 0], cf_out["mu"][:, 0], future[rows], cf_future,
+                                             cf_target & target[rows])
         elif cfg.method in ("contrastive", "ranking"):
             reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator)
-        return pred + cfg.regulariser_weight * reg, pred, reg, stats
+        weight = cfg.effect_weight if cfg.method == "counterfactual" else cfg.regulariser_weight
+        return pred + weight * reg, pred, reg, stats
 
 
 def _open_log(path: Path, resume: bool):

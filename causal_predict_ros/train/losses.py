@@ -25,6 +25,18 @@ def prediction_loss(out: dict, future: torch.Tensor, target_mask: torch.Tensor, 
     return (per_agent * w).sum() / count, stats
 
 
+def effect_loss(factual_mu, cf_mu, future, cf_future, mask):
+    """Mean distance between the forecast displacements a removal causes and the true ones.
+
+    factual_mu, cf_mu (M, N, 12, 2) world forecasts with and without the removed agent; future,
+    cf_future the simulated futures of the same scenes; mask (M, N) agents with both futures. The
+    futures' own scatter cancels in their difference, which the prediction loss does not see.
+    """
+    gap = (cf_mu - factual_mu) - torch.nan_to_num(cf_future - future)
+    w = mask.float()
+    return (gap.norm(dim=-1).mean(-1) * w).sum() / w.sum().clamp(min=1.0)
+
+
 def cosine_distance(anchor: torch.Tensor, other: torch.Tensor) -> torch.Tensor:
     """1 - cosine similarity of L2-normalised embeddings."""
     return 1.0 - (anchor * other).sum(-1)

@@ -72,16 +72,16 @@ def test_late_starts_hide_a_prefix_of_neighbours_never_the_ego():
     assert not late_starts((10, 6), 0.0, rng).any()
 
 
-def test_effect_loss_scores_the_displacement_a_removal_causes():
+def test_effect_loss_scores_how_far_a_removal_moves_each_forecast():
     g = torch.Generator().manual_seed(0)
     future = torch.randn(2, 3, 12, 2, generator=g)
     cf_future = future.clone()
-    cf_future[:, 0] += torch.tensor([0.3, -0.4])           # the removal pushes agent 0 by 0.5 m
+    cf_future[:, 0] += torch.tensor([0.3, -0.4])           # the removal moves agent 0 by 0.5 m
     mask = torch.ones(2, 3, dtype=torch.bool)
     factual = torch.randn(2, 3, 12, 2, generator=g)        # forecasts far from the futures: no matter
-    right = factual.clone()
-    right[:, 0] += torch.tensor([0.3, -0.4])
-    assert float(effect_loss(factual, right, future, cf_future, mask)) < 1e-6
+    moved = factual.clone()
+    moved[:, 0] += torch.tensor([-0.5, 0.0])               # as far, in another direction: magnitudes only
+    assert float(effect_loss(factual, moved, future, cf_future, mask)) < 1e-6
     # Predicting no change misses agent 0 by 0.5 m: a third of the agents, 0.5 / 3 on average.
     assert abs(float(effect_loss(factual, factual, future, cf_future, mask)) - 0.5 / 3) < 1e-5
     mask[:, 0] = False                                     # agents without both futures do not count

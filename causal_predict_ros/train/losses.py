@@ -26,15 +26,18 @@ def prediction_loss(out: dict, future: torch.Tensor, target_mask: torch.Tensor, 
 
 
 def effect_loss(factual_mu, cf_mu, future, cf_future, mask):
-    """Mean distance between the forecast displacements a removal causes and the true ones.
+    """ACE as a loss: per agent, how far the forecast moves when the agent is removed (mean over the 12
+    steps) against how far the simulated future moves.
 
     factual_mu, cf_mu (M, N, 12, 2) world forecasts with and without the removed agent; future,
-    cf_future the simulated futures of the same scenes; mask (M, N) agents with both futures. The
-    futures' own scatter cancels in their difference, which the prediction loss does not see.
+    cf_future the simulated futures of the same scenes; mask (M, N) agents with both futures. Only
+    magnitudes: matching the displacement vectors instead was tried and taught the model to predict no
+    change (the directions are too uncertain; docs/results.md).
     """
-    gap = (cf_mu - factual_mu) - torch.nan_to_num(cf_future - future)
+    moved = (cf_mu - factual_mu).norm(dim=-1).mean(-1)
+    true = torch.nan_to_num(cf_future - future).norm(dim=-1).mean(-1)
     w = mask.float()
-    return (gap.norm(dim=-1).mean(-1) * w).sum() / w.sum().clamp(min=1.0)
+    return ((moved - true).abs() * w).sum() / w.sum().clamp(min=1.0)
 
 
 def cosine_distance(anchor: torch.Tensor, other: torch.Tensor) -> torch.Tensor:

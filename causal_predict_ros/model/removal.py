@@ -1,12 +1,13 @@
 """Every removal's effect on every forecast of one scene, computing only what each removal changes.
 
 With a social-attention radius (ModelConfig.social_radius), deleting agent j from the input changes
-agent i's encoding only if a chain of social links, one per encoder layer, joins them. The removals
-therefore run as sparse rows: per layer, only the (variant, agent) pairs whose state differs from the
-factual one are recomputed, with keys from the factual scene except where those changed too (in small
-crowds, where nearly every pair changes, the dense masked batch is cheaper and is used instead), and
-only the changed pairs are decoded. The result equals the dense masked batch (Forecaster.forward with one keep-mask per removal) and deleting
-j's history (test/test_model.py: 1e-9 in float64); it is what ``Predictor.predict`` uses.
+agent i's encoding only if a chain of social links, one per encoder layer, joins them, and only the
+(variant, agent) pairs so joined are decoded. The encoder runs the removals as sparse rows (per layer
+only the pairs whose state differs from the factual one, with keys from the factual scene except where
+those changed too) or, in small crowds where nearly every pair changes, as the dense masked batch,
+which is cheaper there. The result equals the dense masked batch (Forecaster.forward with one
+keep-mask per removal) and deleting j's history (test/test_model.py: 1e-9 in float64); it is what
+``Predictor.predict`` uses.
 """
 from __future__ import annotations
 
@@ -37,8 +38,9 @@ def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, 
     runs either dense (``Forecaster.encode_inputs`` with one keep-mask per variant) or sparse
     (``_sparse_encoder``: per layer only the changed pairs, as flat rows); ``dense`` forces one or the
     other, by default the dense one where it would compute at most DENSE_MAX_IDLE_PAIRS unchanged
-    pairs (small or tight crowds, where gathering rows costs more than it saves). ``merge`` is the sparse encoder's
-    (see there). Every choice gives the same results; only the decoder always takes just the changed rows.
+    pairs (small or tight crowds, where gathering rows costs more than it saves). ``merge`` is the
+    sparse encoder's (see there). Every choice gives the same results; the decoder always takes just
+    the changed pairs.
     """
     inputs = model.inputs(hist, valid)
     x0, pad, geo, links, origin, rot = inputs
@@ -56,14 +58,13 @@ def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, 
         reach = (links[layer][0].any(1) & ~torch.eye(N, dtype=torch.bool, device=dev)).float()  # [i, k]
         changed = (changed | ((changed | removed).float() @ reach.T > 0)) & keep
         changes.append(changed)
+    v, i = changed.nonzero(as_tuple=True)
     if dense is None:
-        dense = V * N - int(changed.sum()) <= DENSE_MAX_IDLE_PAIRS
+        dense = V * N - len(v) <= DENSE_MAX_IDLE_PAIRS
     if dense:
-        v, i = changed.nonzero(as_tuple=True)
         rows_out = model.encode_inputs(inputs, keep[None])[0][v, i]
     else:
         rows_out = _sparse_encoder(model, inputs, changes, keep, merge)
-    v, i = changed.nonzero(as_tuple=True)
     mu_rows, _ = model.decode(rows_out[None, None], pad[0, i][None])
     mu_rows = mu_rows[0, 0]
     mu = torch.zeros(N, PRED, 2, dtype=x0.dtype, device=dev)

@@ -40,17 +40,18 @@ def run_label(run: Path) -> tuple[str, str]:
     return method, f"seed {cfg['seed']}"
 
 
-def evaluate_run(run: Path, test: str, max_scenes: int | None, threads: int) -> dict:
-    out = DOCS / "results" / f"{run.name}__{test}.json"
+def evaluate_run(run: Path, test: str, max_scenes: int | None, threads: int, checkpoint: str = "best.pt") -> dict:
+    tag = "" if checkpoint == "best.pt" else "_" + Path(checkpoint).stem
+    out = DOCS / "results" / f"{run.name}{tag}__{test}.json"
     if out.exists():
         return json.loads(out.read_text())
-    predictor = Predictor.load(run / "best.pt", threads=threads)
+    predictor = Predictor.load(run / checkpoint, threads=threads)
     scenes = load_scenes(TESTS[test], with_counterfactuals=test not in FORECASTS_ONLY)
     metrics = evaluate(predictor, scenes, max_scenes=max_scenes)
     pairs = metrics.pop("_pairs", None)
     if pairs is not None and test == "open_area":
-        np.savez_compressed(run / f"eval_{test}_pairs.npz", **pairs)
-    metrics.update(run=str(run), test=TESTS[test])
+        np.savez_compressed(run / f"eval{tag}_{test}_pairs.npz", **pairs)
+    metrics.update(run=str(run), checkpoint=checkpoint, test=TESTS[test])
     write_json(out, metrics)
     return metrics
 
@@ -71,13 +72,15 @@ def main() -> None:
     ap.add_argument("--max-scenes", type=int, default=SCENES)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--no-tables", action="store_true", help="only evaluate (a parallel lane), write no tables")
+    ap.add_argument("--checkpoint", default="best.pt",
+                    help="file in each run folder to evaluate (e.g. epoch_3.pt); results named after it")
     args = ap.parse_args()
     (DOCS / "results").mkdir(exist_ok=True)
     table: dict = {}
     for run in args.runs:
         method, _ = run_label(run)
         for test in args.tests:
-            m = evaluate_run(run, test, args.max_scenes, args.threads)
+            m = evaluate_run(run, test, args.max_scenes, args.threads, args.checkpoint)
             table.setdefault(method, {}).setdefault(test, []).append(m)
             print(f"{run.name:<24} {test:<18} ADE {m['ade']:.3f} FDE {m['fde']:.3f} ACE {m['ace']}", flush=True)
     if args.no_tables:

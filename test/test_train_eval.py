@@ -72,9 +72,10 @@ def test_resume_continues_and_eval_reports(tmp_path, data):
     cfg = _config(tmp_path, data)
     assert run_cli("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--quiet").returncode == 0
     r = run_cli("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=2", "--resume",
-                "--quiet")
+                "--set", "keep_epochs=true", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     assert [row["epoch"] for row in _rows(run)] == ["1", "2"]
+    assert (run / "epoch_2.pt").exists() and not (run / "epoch_1.pt").exists()   # kept from when asked
     out = tmp_path / "eval.json"
     r = run_cli("eval", "--model", run / "best.pt", "--data", data / "val", "--json", out, "--plots", tmp_path / "p")
     assert r.returncode == 0, r.stderr[-2000:]

@@ -37,6 +37,7 @@ class TrainConfig:
     max_train_scenes: int | None = None
     val_scenes: int = 500
     select_on: str = "ade"                # validation metric that picks best.pt: ade or ace
+    keep_epochs: bool = False             # also save each epoch's model as epoch_K.pt
     seed: int = 0
     threads: int = 1
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -55,6 +56,8 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     for name in ("epochs", "batch_size", "threads", "val_scenes"):
         if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
             raise ConfigError(f"{name} must be a positive integer, not {getattr(cfg, name)!r}")
+    if not isinstance(cfg.keep_epochs, bool):
+        raise ConfigError(f"keep_epochs must be true or false, not {cfg.keep_epochs!r}")
     if not isinstance(cfg.effect_weight, (int, float)) or cfg.effect_weight < 0:
         raise ConfigError(f"effect_weight must be a number of at least 0, not {cfg.effect_weight!r}")
     for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight"):

@@ -200,6 +200,8 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
                 checkpoint.save(out / "best.pt", model, meta)
             checkpoint.save(last, model, meta, extra={"optimiser": optimiser.state_dict(), "epoch": epoch + 1,
                                                       "best": best})
+            if cfg.keep_epochs:
+                checkpoint.save(out / f"epoch_{epoch + 1}.pt", model, meta)     # a learning curve to test
             print(f"epoch {epoch + 1}: val ADE {metrics['ade']:.3f} FDE {metrics['fde']:.3f} "
                   f"ACE {metrics['ace']:.4f} ({epoch_s:.0f} s)", flush=True)
     finally:

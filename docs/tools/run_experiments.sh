@@ -32,14 +32,15 @@ for seed in $SEEDS; do
 done
 .venv/bin/python docs/tools/results.py --runs $runs
 
-# The paper's fine-tuning budget (10 epochs over all 20k scenes), ranking against the control, one seed:
-# about 6 CPU hours for the ranking run at one thread, so it is opt-in (PAPER_BUDGET=1) and resumes
-# across sessions. Validation metrics per epoch land in runs/paper_*_s0/metrics.csv.
+# The paper's fine-tuning budget (10 epochs over all 20k scenes), one seed of ranking beside the control,
+# contrastive and augment: about 4 CPU hours per ranking or contrastive run at one thread, so it is opt-in
+# (PAPER_BUDGET=1) and resumes across sessions. Validation metrics per epoch land in runs/paper_*_s0/metrics.csv.
 if [ "${PAPER_BUDGET:-0}" = 1 ]; then
   paper() { $CP train --config "configs/$1.yaml" --out "runs/$2" --set seed=0 --set epochs=10 \
-              --set max_train_scenes=20000 --set threads=1 --resume --quiet; }
+              --set max_train_scenes=20000 --set threads=1 --set keep_epochs=true --resume --quiet; }
   paper ranking paper_ranking_s0 &
-  paper baseline_finetune paper_control_s0 &
+  (paper baseline_finetune paper_control_s0; paper contrastive paper_contrastive_s0;
+   paper augment paper_augment_s0) &
   wait
-  .venv/bin/python docs/tools/results.py --runs runs/paper_ranking_s0 runs/paper_control_s0 --no-tables
+  .venv/bin/python docs/tools/results.py --runs runs/paper_{ranking,control,contrastive,augment}_s0 --no-tables
 fi

@@ -186,8 +186,9 @@ def allocator_child(model: str, threads: int, retain: bool, repeats: int) -> dic
     return out
 
 
-def allocator(args) -> list[dict]:
-    """The allocator setting can only be chosen once per process: fresh processes, alternating."""
+def allocator(args) -> dict:
+    """The allocator setting can only be chosen once per process: fresh processes, alternating.
+    Returns every process's numbers and, per setting and crowd size, their medians."""
     rows = []
     for _ in range(args.rounds):
         for retain in (False, True):
@@ -195,57 +196,17 @@ def allocator(args) -> list[dict]:
                    "--repeats", str(args.repeats), "--allocator-child", "retain" if retain else "default"]
             rows.append(json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout))
             print(json.dumps(rows[-1]), flush=True)
-    return rows
+    summary = {}
+    for retain in (False, True):
+        for n in ("10", "30"):
+            picked = [r[n] for r in rows if r["retain_memory"] == retain]
+            summary[f"{'retained' if retain else 'default'}_{n}_agents"] = {
+                k: float(np.median([p[k] for p in picked])) for k in picked[0]}
+    return {"median_over_processes": summary, "processes": rows}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--model", default="models/synthetic_ranking.pt")
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--repeats", type=int, default=30, help="calls of each, per crowd")
-    ap.add_argument("--crowds", type=int, default=5, help="crowds per size; the speed-up is their median")
-    ap.add_argument("--counts", action="store_true",
-                    help="only the host-independent counts (rows decoded, operator events), to --out")
-    ap.add_argument("--layouts", action="store_true",
-                    help="only dense against sparse removal encoder over crowd sizes and densities, to --out")
-    ap.add_argument("--allocator", action="store_true",
-                    help="only retained against default freed memory, in alternating processes, to --out")
-    ap.add_argument("--rounds", type=int, default=3, help="processes per allocator setting")
-    ap.add_argument("--allocator-child", choices=("retain", "default"), help=argparse.SUPPRESS)
-    ap.add_argument("--out", type=Path, default=None)
-    args = ap.parse_args()
-    if args.allocator_child:
-        print(json.dumps(allocator_child(args.model, args.threads, args.allocator_child == "retain", args.repeats)))
-        return
-    if args.allocator:
-        out = args.out or Path("docs/benchmarks/predict_allocator.json")
-        rows = allocator(args)
-        summary = {}
-        for retain in (False, True):
-            for n in ("10", "30"):
-                picked = [r[n] for r in rows if r["retain_memory"] == retain]
-                summary[f"{'retained' if retain else 'default'}_{n}_agents"] = {
-                    k: float(np.median([p[k] for p in picked])) for k in picked[0]}
-        out.write_text(json.dumps({"model": args.model, "torch_threads": args.threads, "torch": torch.__version__,
-                                   "machine": machine(), "median_over_processes": summary, "processes": rows},
-                                  indent=2) + "\n")
-        return
-    predictor = Predictor.load(args.model, threads=args.threads)
-    rng = np.random.default_rng(0)
-    if args.counts:
-        out = args.out or Path("docs/benchmarks/predict_counts.json")
-        rows = [counts(predictor, crowd(n, rng)) for n in (10, 30, 60)]
-        print("\n".join(json.dumps(r) for r in rows))
-        out.write_text(json.dumps({"model": args.model, "torch": torch.__version__, "results": rows}, indent=2) + "\n")
-        return
-    if args.layouts:
-        out = args.out or Path("docs/benchmarks/predict_layouts.json")
-        rows = layouts(predictor, args.repeats)
-        out.write_text(json.dumps({"model": args.model, "torch_threads": args.threads, "torch": torch.__version__,
-                                   "machine": machine(), "dense_max_idle_pairs": removal.DENSE_MAX_IDLE_PAIRS,
-                                   "results": rows}, indent=2) + "\n")
-        return
-    args.out = args.out or Path("docs/benchmarks/predict.json")
+def speedups(predictor: Predictor, args, rng) -> list[dict]:
+    """The headline numbers: predict with effects against the naive loop, several crowds per size."""
     rows = []
     for n in (10, 30, 60):
         # Several crowds per size: how many pairs a removal changes, hence the ratio, depends on the crowd.
@@ -268,10 +229,49 @@ def main() -> None:
                      "max_effect_difference_m": check,
                      "parts_mean_ms": parts(predictor, crowds[0], args.repeats)})
         print(json.dumps(rows[-1]), flush=True)
-    result = {"model": args.model, "torch_threads": args.threads, "torch": torch.__version__,
-              "machine": machine(), "results": rows}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    return rows
+
+
+def write(path: Path, args, **fields) -> None:
+    """One benchmark file: what ran where, then the fields."""
+    head = {"model": args.model, "torch_threads": args.threads, "torch": torch.__version__, "machine": machine()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({**head, **fields}, indent=2) + "\n")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="models/synthetic_ranking.pt")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=30, help="calls of each, per crowd")
+    ap.add_argument("--crowds", type=int, default=5, help="crowds per size; the speed-up is their median")
+    ap.add_argument("--counts", action="store_true",
+                    help="only the host-independent counts (rows decoded, operator events), to --out")
+    ap.add_argument("--layouts", action="store_true",
+                    help="only dense against sparse removal encoder over crowd sizes and densities, to --out")
+    ap.add_argument("--allocator", action="store_true",
+                    help="only retained against default freed memory, in alternating processes, to --out")
+    ap.add_argument("--rounds", type=int, default=3, help="processes per allocator setting")
+    ap.add_argument("--allocator-child", choices=("retain", "default"), help=argparse.SUPPRESS)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    if args.allocator_child:
+        print(json.dumps(allocator_child(args.model, args.threads, args.allocator_child == "retain", args.repeats)))
+        return
+    if args.allocator:
+        write(args.out or Path("docs/benchmarks/predict_allocator.json"), args, **allocator(args))
+        return
+    predictor = Predictor.load(args.model, threads=args.threads)
+    rng = np.random.default_rng(0)
+    if args.counts:
+        rows = [counts(predictor, crowd(n, rng)) for n in (10, 30, 60)]
+        print("\n".join(json.dumps(r) for r in rows))
+        write(args.out or Path("docs/benchmarks/predict_counts.json"), args, results=rows)
+    elif args.layouts:
+        write(args.out or Path("docs/benchmarks/predict_layouts.json"), args,
+              dense_max_idle_pairs=removal.DENSE_MAX_IDLE_PAIRS, results=layouts(predictor, args.repeats))
+    else:
+        write(args.out or Path("docs/benchmarks/predict.json"), args, results=speedups(predictor, args, rng))
 
 
 if __name__ == "__main__":

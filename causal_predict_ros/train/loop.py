@@ -96,9 +96,10 @@ class TrainingObjective(torch.nn.Module):
         if cfg.method in ("augment", "counterfactual"):
             # augment: one scene without a non-causal neighbour; counterfactual: cf_per_scene scenes
             # without any neighbour, causal ones included, so the forecasts learn each removal's effect.
-            pick = _augment_batch if cfg.method == "augment" else (
-                lambda s, i, g: counterfactual_batch(s, i, cfg.cf_per_scene, g))
-            rows, agents = pick(scenes, idx, rng)
+            if cfg.method == "augment":
+                rows, agents = _augment_batch(scenes, idx, rng)
+            else:
+                rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
             if rows.size:
                 cf = scenes.cf[idx[rows], agents].astype(np.float32)               # (M, N, 20, 2)
                 cf_past, cf_valid = to_tensors(_hide(cf[:, :, :OBS], hidden[rows]))

@@ -22,6 +22,9 @@ def _scene(n, seed=0):
 
 
 RADII = {"all_pairs": None, "radius": (3.0, 1.5)}
+# The exactness tests also run the shipped models' architecture (one decoder layer).
+NETWORKS = {"all_pairs": {}, "radius": {"social_radius": (3.0, 1.5)},
+            "radius_one_decoder_layer": {"social_radius": (3.0, 1.5), "decoder_layers": 1}}
 
 
 @pytest.fixture(scope="module", params=list(RADII))
@@ -58,10 +61,10 @@ def test_masking_equals_deleting(predictor):
     assert np.nanmax(out.effects) > 1e-3, "agents should influence each other"
 
 
-@pytest.mark.parametrize("radius", list(RADII.values()), ids=list(RADII))
-def test_network_masking_equals_deleting_to_1e4_m(radius):
+@pytest.mark.parametrize("network", list(NETWORKS.values()), ids=list(NETWORKS))
+def test_network_masking_equals_deleting_to_1e4_m(network):
     torch.manual_seed(1)
-    model = Forecaster(ModelConfig(social_radius=radius)).eval()
+    model = Forecaster(ModelConfig(**network)).eval()
     hist = torch.cumsum(torch.randn(2, 6, 8, 2) * 0.3, 2)
     valid = torch.ones(2, 6, 8, dtype=torch.bool)
     valid[1, 3, :4] = False
@@ -75,11 +78,11 @@ def test_network_masking_equals_deleting_to_1e4_m(radius):
             assert (masked[:, j + 1, rest] - deleted).abs().max() < 1e-4
 
 
-@pytest.mark.parametrize("radius", list(RADII.values()), ids=list(RADII))
-def test_sparse_removal_effects_equal_the_masked_batch(radius):
+@pytest.mark.parametrize("network", list(NETWORKS.values()), ids=list(NETWORKS))
+def test_sparse_removal_effects_equal_the_masked_batch(network):
     torch.manual_seed(2)
     # In float64, so that the comparison tests the bookkeeping rather than float32 round-off.
-    model = Forecaster(ModelConfig(social_radius=radius)).double().eval()
+    model = Forecaster(ModelConfig(**network)).double().eval()
     with torch.no_grad():
         for p in model.parameters():
             p.mul_(3.0)
@@ -98,7 +101,7 @@ def test_sparse_removal_effects_equal_the_masked_batch(radius):
     for fast_mu, effects in runs:     # sparse (social calls chosen, merged, separate), dense, chosen
         assert (fast_mu - mu[0]).abs().max() < 1e-9
         assert (effects - dense)[off].abs().max() < 1e-9
-    if radius is not None:
+    if "social_radius" in network:
         # Agents beyond the chain of radii are not recomputed: their effect is exactly zero.
         assert (effects[off] == 0).any() and (effects[off] > 1e-3).any()
 
@@ -200,16 +203,17 @@ def test_forecasting_one_agent_equals_its_row_of_all(predictor):
     assert np.allclose(predictor.forecast(batch, agent=2), full[:, 2], atol=1e-5)
 
 
-def test_inference_decoder_shortcut_equals_the_layers():
+@pytest.mark.parametrize("layers", [1, 2])
+def test_inference_decoder_shortcut_equals_the_layers(layers):
     torch.manual_seed(4)
-    model = Forecaster(ModelConfig()).eval()
+    model = Forecaster(ModelConfig(decoder_layers=layers)).eval()
     memory, pad = torch.randn(1, 2, 5, 8, 64), torch.zeros(1, 5, 8, dtype=torch.bool)
     pad[0, 1, :3] = True
     with torch.no_grad():
         shortcut, _ = model.decode(memory, pad)
         model.training = True          # the layer-by-layer path; the layers themselves stay in eval mode
-        layers, _ = model.decode(memory, pad)
-    assert (shortcut - layers).abs().max() < 1e-6
+        stock, _ = model.decode(memory, pad)
+    assert (shortcut - stock).abs().max() < 1e-6
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")

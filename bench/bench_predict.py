@@ -9,6 +9,7 @@ the same process, with torch's intra-op thread count set explicitly (default 2, 
     .venv/bin/python bench/bench_predict.py --model models/synthetic_ranking.pt [--threads 2] [--counts]
     .venv/bin/python bench/bench_predict.py --layouts     # dense against sparse removal encoder
     .venv/bin/python bench/bench_predict.py --allocator   # freed memory retained (the default) or not
+    .venv/bin/python bench/bench_predict.py --compare OTHER.pt   # two models' latency, in turns
 """
 from __future__ import annotations
 
@@ -205,6 +206,23 @@ def allocator(args) -> dict:
     return {"median_over_processes": summary, "processes": rows}
 
 
+def compare(predictor: Predictor, other: Predictor, args, rng) -> list[dict]:
+    """Two models' latency, with and without effects, in turns in one process (a drifting host
+    affects both alike): the ratio other / predictor per crowd."""
+    rows = []
+    for n in (10, 30, 60):
+        for h in [crowd(n, rng) for _ in range(args.crowds)]:
+            times = interleaved([lambda: predictor.predict(h), lambda: other.predict(h),
+                                 lambda: predictor.predict(h, effects=False),
+                                 lambda: other.predict(h, effects=False)], args.repeats)
+            a, b, fa, fb = (float(np.median(t)) for t in times)
+            rows.append({"agents": n, "effects_median_ms": [round(a, 2), round(b, 2)],
+                         "forecasts_only_median_ms": [round(fa, 2), round(fb, 2)],
+                         "effects_ratio": round(b / a, 3), "forecasts_only_ratio": round(fb / fa, 3)})
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
 def speedups(predictor: Predictor, args, rng) -> list[dict]:
     """The headline numbers: predict with effects against the naive loop, several crowds per size."""
     rows = []
@@ -251,6 +269,8 @@ def main() -> None:
                     help="only dense against sparse removal encoder over crowd sizes and densities, to --out")
     ap.add_argument("--allocator", action="store_true",
                     help="only retained against default freed memory, in alternating processes, to --out")
+    ap.add_argument("--compare", metavar="OTHER_MODEL",
+                    help="only --model against this model, latency in turns (lists are [model, other]), to --out")
     ap.add_argument("--rounds", type=int, default=3, help="processes per allocator setting")
     ap.add_argument("--allocator-child", choices=("retain", "default"), help=argparse.SUPPRESS)
     ap.add_argument("--out", type=Path, default=None)
@@ -263,7 +283,10 @@ def main() -> None:
         return
     predictor = Predictor.load(args.model, threads=args.threads)
     rng = np.random.default_rng(0)
-    if args.counts:
+    if args.compare:
+        write(args.out or Path("docs/benchmarks/predict_models.json"), args, other_model=args.compare,
+              results=compare(predictor, Predictor.load(args.compare, threads=args.threads), args, rng))
+    elif args.counts:
         rows = [counts(predictor, crowd(n, rng)) for n in (10, 30, 60)]
         print("\n".join(json.dumps(r) for r in rows))
         write(args.out or Path("docs/benchmarks/predict_counts.json"), args, results=rows)

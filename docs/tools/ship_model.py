@@ -28,22 +28,23 @@ def main(run: Path, target: Path) -> None:
                      " | ".join("-" if v.get(m) is None else f"{v[m]:.3f}" for m in ("ace", "ace_nc", "ace_dc", "ace_ic"))
                      + " |" for k, v in evals.items())
     params = sum(p.numel() for p in model.parameters())
-    init = cfg.get('init') or 'scratch'
+    init = f"`{cfg['init']}`" if cfg.get('init') else 'scratch'
     if cfg.get('init') and Path(cfg['init']).is_file():
         derived = checkpoint.read(Path(cfg['init']))['metadata']
         if 'derived_from' in derived:   # docs/tools/drop_decoder_layers.py wrote it
-            init += (f"`, itself `docs/tools/drop_decoder_layers.py {derived['derived_from']} "
-                     f"--keep {derived['decoder_layers_kept']} --out {cfg['init']}")
+            init += (f": the first {derived['decoder_layers_kept']} decoder layer(s) of `{derived['derived_from']}` "
+                     f"(`docs/tools/drop_decoder_layers.py {derived['derived_from']} "
+                     f"--keep {derived['decoder_layers_kept']} --out {cfg['init']}`; that model's own command is in "
+                     f"its metadata, `{derived.get('command', '?')}`)")
     card = f"""# {target.stem}
 
-Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}, {model.cfg.decoder_layers} decoder
-layer{'s' if model.cfg.decoder_layers > 1 else ''}) trained with the
-`{cfg['method']}` method.
+Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}, {model.cfg.encoder_layers} encoder and
+{model.cfg.decoder_layers} decoder layer{'s' if model.cfg.decoder_layers > 1 else ''}) trained with the `{cfg['method']}` method.
 
 - Training data: `{cfg['train_data']}` (simulated open-area scenes, `causal-predict sim generate`;
   {'first ' + str(cfg['max_train_scenes']) + ' scenes, ' if cfg.get('max_train_scenes') else ''}{cfg['epochs']} epochs), validation `{cfg['val_data']}`
   (model chosen on validation {cfg['select_on'].upper()}: epoch {meta.get('epoch')}).
-- Initialised from: `{init}`.
+- Initialised from: {init}.
 - Command: `{meta.get('command', 'causal-predict train --config ... --out ' + str(run))}`
 - Config: see `config` in the checkpoint's metadata (`checkpoint.read(path)['metadata']`).
 

@@ -3,7 +3,8 @@ forecaster (the encoder, the learned queries and the output head keep their trai
 
     .venv/bin/python docs/tools/drop_decoder_layers.py runs/baseline/best.pt --keep 1 --out runs/baseline_dec1_init.pt
 
-Then train with ``init:`` the written file and ``--set model.decoder_layers=K`` (the config must match).
+Then train with ``init:`` the written file and ``decoder_layers: K`` under ``model:`` (the configs must
+match; configs/baseline_dec1.yaml does this).
 """
 from __future__ import annotations
 

@@ -44,3 +44,19 @@ if [ "${PAPER_BUDGET:-0}" = 1 ]; then
   wait
   .venv/bin/python docs/tools/results.py --runs runs/paper_{ranking,control,contrastive,augment}_s0 --no-tables
 fi
+
+# The shipped models (one decoder layer, docs/results.md "The shipped models"): the two-layer baseline
+# above with its second decoder layer dropped, 3 more epochs, then the ranking fine-tunes; evaluated
+# and copied into models/ with their cards (SHIPPED=1).
+if [ "${SHIPPED:-0}" = 1 ]; then
+  [ -f runs/baseline_dec1_init.pt ] ||
+    .venv/bin/python docs/tools/drop_decoder_layers.py runs/baseline/best.pt --keep 1 --out runs/baseline_dec1_init.pt
+  $CP train --config configs/baseline_dec1.yaml --out runs/baseline_dec1 --resume --quiet
+  train ranking_dec1 ranking_dec1_s0 0 & train ranking_present_dec1 ranking_present_dec1_s0 0 & wait
+  .venv/bin/python docs/tools/results.py --runs runs/baseline_dec1 runs/ranking_dec1_s0 runs/ranking_present_dec1_s0 --no-tables
+  for pair in "baseline_dec1 synthetic_baseline" "ranking_dec1_s0 synthetic_ranking" \
+              "ranking_present_dec1_s0 synthetic_ranking_present"; do
+    set -- $pair
+    .venv/bin/python docs/tools/ship_model.py "runs/$1" "models/$2" > /dev/null
+  done
+fi

@@ -10,10 +10,12 @@ the same process, with torch's intra-op thread count set explicitly (default 2, 
     .venv/bin/python bench/bench_predict.py --layouts     # dense against sparse removal encoder
     .venv/bin/python bench/bench_predict.py --allocator   # freed memory retained (the default) or not
     .venv/bin/python bench/bench_predict.py --compare OTHER.pt   # two models' latency, in turns
+    .venv/bin/python bench/bench_predict.py --counts --radii 3 1.5   # the counts with a smaller reach
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import resource
 import subprocess
@@ -27,6 +29,7 @@ import torch
 from bench_labels import machine
 from causal_predict_ros import Predictor
 from causal_predict_ros.model import removal
+from causal_predict_ros.model.autobots import Forecaster
 
 
 def crowd(n: int, rng, density: float = 0.15) -> np.ndarray:
@@ -252,7 +255,8 @@ def speedups(predictor: Predictor, args, rng) -> list[dict]:
 
 def write(path: Path, args, **fields) -> None:
     """One benchmark file: what ran where, then the fields."""
-    head = {"model": args.model, "torch_threads": args.threads, "torch": torch.__version__, "machine": machine()}
+    head = {"model": args.model, "social_radius": args.radii or "the model's", "torch_threads": args.threads,
+            "torch": torch.__version__, "machine": machine()}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({**head, **fields}, indent=2) + "\n")
 
@@ -271,6 +275,9 @@ def main() -> None:
                     help="only retained against default freed memory, in alternating processes, to --out")
     ap.add_argument("--compare", metavar="OTHER_MODEL",
                     help="only --model against this model, latency in turns (lists are [model, other]), to --out")
+    ap.add_argument("--radii", type=float, nargs="+", metavar="M",
+                    help="run --model's weights with these social radii, one per encoder layer (with --counts: "
+                         "how much a smaller reach would save)")
     ap.add_argument("--rounds", type=int, default=3, help="processes per allocator setting")
     ap.add_argument("--allocator-child", choices=("retain", "default"), help=argparse.SUPPRESS)
     ap.add_argument("--out", type=Path, default=None)
@@ -282,6 +289,11 @@ def main() -> None:
         write(args.out or Path("docs/benchmarks/predict_allocator.json"), args, **allocator(args))
         return
     predictor = Predictor.load(args.model, threads=args.threads)
+    if args.radii:
+        # The same weights with other social radii: the work a removal pass does, not a trained model's.
+        model = Forecaster(dataclasses.replace(predictor.model.cfg, social_radius=tuple(args.radii)))
+        model.load_state_dict(predictor.model.state_dict())
+        predictor = Predictor(model, predictor.metadata)
     rng = np.random.default_rng(0)
     if args.compare:
         write(args.out or Path("docs/benchmarks/predict_models.json"), args, other_model=args.compare,

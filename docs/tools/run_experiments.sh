@@ -42,7 +42,8 @@ if [ "${PAPER_BUDGET:-0}" = 1 ]; then
   (paper baseline_finetune paper_control_s0; paper contrastive paper_contrastive_s0;
    paper augment paper_augment_s0) &
   wait
-  .venv/bin/python docs/tools/results.py --runs runs/paper_{ranking,control,contrastive,augment}_s0 --no-tables
+  .venv/bin/python docs/tools/results.py --runs runs/paper_{ranking,control,contrastive,augment}_s0 \
+    --tests open_area density narrow_street --no-tables
 fi
 
 # The shipped models (one decoder layer, docs/results.md "The shipped models"): the two-layer baseline

@@ -32,7 +32,7 @@ def main(run: Path, target: Path) -> None:
     if cfg.get('init') and Path(cfg['init']).is_file():
         derived = checkpoint.read(Path(cfg['init']))['metadata']
         if 'derived_from' in derived:   # docs/tools/drop_decoder_layers.py wrote it
-            init += (f": the first {derived['decoder_layers_kept']} decoder layer(s) of `{derived['derived_from']}` "
+            init += (f": `{derived['derived_from']}` cut to {derived['decoder_layers_kept']} decoder layer(s) "
                      f"(`docs/tools/drop_decoder_layers.py {derived['derived_from']} "
                      f"--keep {derived['decoder_layers_kept']} --out {cfg['init']}`; that model's own command is in "
                      f"its metadata, `{derived.get('command', '?')}`)")

@@ -11,6 +11,7 @@ the same process, with torch's intra-op thread count set explicitly (default 2, 
     .venv/bin/python bench/bench_predict.py --allocator   # freed memory retained (the default) or not
     .venv/bin/python bench/bench_predict.py --compare OTHER.pt   # two models' latency, in turns
     .venv/bin/python bench/bench_predict.py --counts --radii 3 1.5   # the counts with a smaller reach
+    .venv/bin/python bench/bench_predict.py --agents 10 --crowds 15 --out F   # one size, more crowds
 """
 from __future__ import annotations
 
@@ -213,7 +214,7 @@ def compare(predictor: Predictor, other: Predictor, args, rng) -> list[dict]:
     """Two models' latency, with and without effects, in turns in one process (a drifting host
     affects both alike): the ratio other / predictor per crowd."""
     rows = []
-    for n in (10, 30, 60):
+    for n in args.agents:
         for h in [crowd(n, rng) for _ in range(args.crowds)]:
             times = interleaved([lambda: predictor.predict(h), lambda: other.predict(h),
                                  lambda: predictor.predict(h, effects=False),
@@ -229,7 +230,7 @@ def compare(predictor: Predictor, other: Predictor, args, rng) -> list[dict]:
 def speedups(predictor: Predictor, args, rng) -> list[dict]:
     """The headline numbers: predict with effects against the naive loop, several crowds per size."""
     rows = []
-    for n in (10, 30, 60):
+    for n in args.agents:
         # Several crowds per size: how many pairs a removal changes, hence the ratio, depends on the crowd.
         crowds = [crowd(n, rng) for _ in range(args.crowds)]
         batched, loop, ratios, check = [], [], [], 0.0
@@ -267,6 +268,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=30, help="calls of each, per crowd")
     ap.add_argument("--crowds", type=int, default=5, help="crowds per size; the speed-up is their median")
+    ap.add_argument("--agents", type=int, nargs="+", default=[10, 30, 60], metavar="N", help="crowd sizes")
     ap.add_argument("--counts", action="store_true",
                     help="only the host-independent counts (rows decoded, operator events), to --out")
     ap.add_argument("--layouts", action="store_true",
@@ -299,7 +301,7 @@ def main() -> None:
         write(args.out or Path("docs/benchmarks/predict_models.json"), args, other_model=args.compare,
               results=compare(predictor, Predictor.load(args.compare, threads=args.threads), args, rng))
     elif args.counts:
-        rows = [counts(predictor, crowd(n, rng)) for n in (10, 30, 60)]
+        rows = [counts(predictor, crowd(n, rng)) for n in args.agents]
         print("\n".join(json.dumps(r) for r in rows))
         write(args.out or Path("docs/benchmarks/predict_counts.json"), args, results=rows)
     elif args.layouts:

@@ -200,7 +200,28 @@ def test_shipped_model_names_resolve(tmp_path, monkeypatch, model_file):
 def test_forecasting_one_agent_equals_its_row_of_all(predictor):
     batch = np.stack([_scene(5, seed=s) for s in range(3)])
     full = predictor.forecast(batch)
-    assert np.allclose(predictor.forecast(batch, agent=2), full[:, 2], atol=1e-5)
+    # Equal up to float32 rounding: the one agent's last social layer runs as a smaller product.
+    assert np.allclose(predictor.forecast(batch, agent=2), full[:, 2], atol=1e-4)
+
+
+@pytest.mark.parametrize("network", list(NETWORKS.values()), ids=list(NETWORKS))
+def test_encoding_one_agent_equals_its_row_of_all(network):
+    # The regulariser encodes counterfactual scenes for the ego alone: the last social layer then
+    # runs one query; every variant and a partial history must give that agent's row of the whole.
+    torch.manual_seed(2)
+    model = Forecaster(ModelConfig(**network)).eval()
+    h = _scene(6, seed=3)
+    h[0, :2] = np.nan
+    hist = torch.from_numpy(np.nan_to_num(h).astype(np.float32))[None]
+    valid = torch.from_numpy(np.isfinite(h).all(-1))[None]
+    keep = torch.ones(1, 3, 6, dtype=torch.bool)
+    keep[0, 1, 4], keep[0, 2, 1] = False, False
+    with torch.no_grad():
+        whole = model.encode(hist, valid, keep)[0]
+        for agent in (0, 3):
+            alone = model.encode(hist, valid, keep, only=agent)[0]
+            assert alone.shape == (1, 3, 1, 8, 64)
+            assert (alone[:, :, 0] - whole[:, :, agent]).abs().max() < 1e-5
 
 
 @pytest.mark.parametrize("layers", [1, 2])

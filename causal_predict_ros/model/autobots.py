@@ -197,22 +197,25 @@ class Forecaster(nn.Module):
         geo = [social.geometry_terms(pairs) for social in self.social]
         return x, pad, geo, links, origin, rot
 
-    def encode(self, hist, valid, keep=None):
+    def encode(self, hist, valid, keep=None, only: int | None = None):
         """Encoded histories (B, V, N, T, d) and the frames. hist (B, N, T, 2) world, NaN allowed where
         invalid; valid (B, N, T); keep (B, V, N) which agents each variant keeps (default: one variant
-        with every agent that has an observation)."""
+        with every agent that has an observation); ``only``: encode just that agent slot (N = 1 in the
+        encoding; frames and padding stay whole)."""
         inputs = self.inputs(hist, valid)
         _, pad, _, _, origin, rot = inputs
         if keep is None:
             keep = valid.any(-1)[:, None]
-        return self.encode_inputs(inputs, keep), origin, rot, pad
+        return self.encode_inputs(inputs, keep, only), origin, rot, pad
 
-    def encode_inputs(self, inputs, keep):
-        """``encode`` of precomputed ``inputs``: (B, V, N, T, d) for keep (B, V, N)."""
+    def encode_inputs(self, inputs, keep, only: int | None = None):
+        """``encode`` of precomputed ``inputs``: (B, V, N, T, d) for keep (B, V, N), or (B, V, 1, T, d)
+        with ``only``."""
         x, pad, geo, links, _, _ = inputs
         B, N, T, _ = x.shape
         V = keep.shape[1]
         eye = torch.eye(N, dtype=torch.bool, device=x.device)[:, None, :]
+        last = len(self.social) - 1
         # The first temporal layer sees one agent at a time, so it is the same in every variant, and so
         # are the first social layer's queries, keys and values: x keeps a variant axis of 1 until the
         # keep-masks of that layer's attention broadcast it to V.
@@ -223,7 +226,12 @@ class Forecaster(nn.Module):
                          src_key_padding_mask=pad[:, None].expand(B, W, N, T).reshape(B * W * N, T))
             x = x.view(B, W, N, T, -1)
             allowed = (links[layer][:, None] & keep[:, :, None, None, :]) | eye
-            x = social(x, social.keys_values(x), geo[layer][:, None], allowed)
+            query, query_geo = x, geo[layer][:, None]
+            if only is not None and layer == last:
+                # Every agent is a key of the last social layer, but only one needs to be its query.
+                s = slice(only, only + 1)
+                query, query_geo, allowed = x[:, :, s], query_geo[:, :, s], allowed[:, :, s]
+            x = social(query, social.keys_values(x), query_geo, allowed)
         return x.expand(B, V, *x.shape[2:])
 
     def decode(self, memory, pad):
@@ -245,10 +253,10 @@ class Forecaster(nn.Module):
 
         ``only``: decode just that agent slot (N = 1 in the outputs), when only its forecast is needed.
         """
-        memory, origin, rot, pad = self.encode(hist, valid, keep)
+        memory, origin, rot, pad = self.encode(hist, valid, keep, only)
         if only is not None:
             s = slice(only, only + 1)
-            memory, origin, rot, pad = memory[:, :, s], origin[:, s], rot[:, s], pad[:, s]
+            origin, rot, pad = origin[:, s], rot[:, s], pad[:, s]
         mu, scale = self.decode(memory, pad)
         mu_world = frames.to_world(mu, origin[:, None], rot[:, None])
         return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot}

@@ -49,7 +49,7 @@ def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden,
     if rows.size == 0:
         return memory.sum() * 0.0
     past, valid = to_tensors(_hide(scenes.cf[idx[rows], agents, :, :OBS], hidden[rows]))
-    cf_memory = model.encode(past, valid)[0][:, 0, EGO]                      # (M, T, d)
+    cf_memory = model.encode(past, valid, only=EGO)[0][:, 0, 0]              # (M, T, d)
     anchor = model.embedding(memory[:, 0, EGO])                               # (B, p)
     cf_emb = model.embedding(cf_memory)                                       # (M, p)
     B, K = len(idx), int(np.bincount(rows, minlength=len(idx)).max())

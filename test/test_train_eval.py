@@ -51,6 +51,22 @@ def test_train_each_method(tmp_path, data, method):
         assert float(rows[0]["reg_loss"]) > 0
 
 
+def test_frozen_projection_head_keeps_its_initial_weights(tmp_path, data):
+    import torch
+    from causal_predict_ros.model import checkpoint
+    first, frozen = tmp_path / "first", tmp_path / "frozen"
+    r = run_cli("train", "--config", _config(tmp_path, data), "--out", first, "--set", f"model={TINY}", "--quiet")
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = run_cli("train", "--config", _config(tmp_path, data, "ranking", init=str(first / "last.pt"), lr=1e-2),
+                "--out", frozen, "--set", f"model={TINY}", "--set", "freeze_projection=true", "--quiet")
+    assert r.returncode == 0, r.stderr[-2000:]
+    before, after = (checkpoint.load(run / "last.pt")[0].state_dict() for run in (first, frozen))
+    for name in before:
+        if name.startswith("projection."):
+            assert torch.equal(before[name], after[name]), name
+    assert not torch.equal(before["embed.weight"], after["embed.weight"])
+
+
 def test_counterfactual_sample_always_holds_a_causal_and_a_non_causal_neighbour():
     import numpy as np
     from causal_predict_ros.train.data import SceneSet, counterfactual_batch

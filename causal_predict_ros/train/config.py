@@ -33,6 +33,9 @@ class TrainConfig:
     margin: float = 0.001
     pair_min_gap: float = 0.2
     pair_max_gap: float = 0.5
+    # contrastive/ranking: keep the projection head at its initial weights, so that the regulariser can
+    # only be met by the encoder (a trained head meets the ranking hinge by shrinking every distance)
+    freeze_projection: bool = False
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
     max_train_scenes: int | None = None
     val_scenes: int = 500
@@ -56,8 +59,9 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     for name in ("epochs", "batch_size", "threads", "val_scenes"):
         if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
             raise ConfigError(f"{name} must be a positive integer, not {getattr(cfg, name)!r}")
-    if not isinstance(cfg.keep_epochs, bool):
-        raise ConfigError(f"keep_epochs must be true or false, not {cfg.keep_epochs!r}")
+    for name in ("keep_epochs", "freeze_projection"):
+        if not isinstance(getattr(cfg, name), bool):
+            raise ConfigError(f"{name} must be true or false, not {getattr(cfg, name)!r}")
     if not isinstance(cfg.effect_weight, (int, float)) or cfg.effect_weight < 0:
         raise ConfigError(f"effect_weight must be a number of at least 0, not {cfg.effect_weight!r}")
     for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight"):

@@ -142,7 +142,10 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         if init_model.cfg != cfg.model:
             raise ValueError(f"init checkpoint {cfg.init} has a different model config than this run")
         model.load_state_dict(init_model.state_dict())
-    optimiser = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if cfg.freeze_projection:
+        model.projection.requires_grad_(False)
+    optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,
+                                 weight_decay=cfg.weight_decay)
     start_epoch, best = 0, {"value": float("inf")}
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)

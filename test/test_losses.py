@@ -2,7 +2,7 @@
 import numpy as np
 import torch
 
-from causal_predict_ros.train.losses import contrastive_loss, cosine_distance, effect_loss, ranking_loss
+from causal_predict_ros.train.losses import contrastive_loss, cosine_distance, effect_loss, ranking_hinge, ranking_loss
 
 
 def _unit(v):
@@ -31,6 +31,19 @@ def test_ranking_pairs_respect_the_effect_gap():
     assert ranking_loss(anchor, cf, torch.tensor([[0.1, 0.4]]), valid) > 0.0
 
 
+def test_the_paper_hinge_falls_when_every_distance_shrinks_the_relative_one_does_not():
+    # The degenerate way to meet the paper's hinge: a wrongly ordered scene scaled down 100x.
+    d = torch.tensor([[0.30, 0.10, 0.20]])              # the largest effect has the smallest distance
+    effects = torch.tensor([[0.1, 0.5, 0.3]])
+    valid = torch.tensor([[True, True, False]])          # the third counterfactual is padding
+    assert ranking_hinge(d / 100, effects, valid) < ranking_hinge(d, effects, valid) / 10
+    scaled, whole = (ranking_hinge(x, effects, valid, relative=True) for x in (d / 100, d))
+    assert whole > 0.5 and torch.isclose(scaled, whole)
+    assert torch.isclose(whole, (0.30 - 0.10) / 0.20 + torch.tensor(0.001))   # over the valid mean 0.2
+    right = torch.tensor([[0.10, 0.30, 0.20]])
+    assert ranking_hinge(right, effects, valid, relative=True) == 0.0
+
+
 def test_scenes_without_pairs_contribute_exactly_zero_with_gradient():
     anchor = _unit([[1.0, 0.0], [0.0, 1.0]]).requires_grad_()
     cf = torch.stack([_unit([[0.0, 1.0], [1.0, 0.0]]), _unit([[1.0, 0.0], [0.0, 1.0]])], 1).requires_grad_()
@@ -43,6 +56,8 @@ def test_scenes_without_pairs_contribute_exactly_zero_with_gradient():
     assert none.item() == 0.0 and torch.isfinite(none)
     none.backward()
     assert torch.isfinite(anchor.grad).all()
+    relative = ranking_loss(anchor[1:], cf[1:], effects[1:], valid[1:], relative=True)
+    assert relative.item() == 0.0
     assert ranking_loss(anchor, cf, effects, torch.zeros(2, 2, dtype=torch.bool)).item() == 0.0
 
 

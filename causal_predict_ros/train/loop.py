@@ -62,7 +62,8 @@ def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden,
     valid_k[rows, slot] = True
     if cfg.method == "contrastive":
         return losses.contrastive_loss(anchor, packed, eff, valid_k, cfg.temperature, generator)
-    return losses.ranking_loss(anchor, packed, eff, valid_k, cfg.margin, cfg.pair_min_gap, cfg.pair_max_gap)
+    return losses.ranking_loss(anchor, packed, eff, valid_k, cfg.margin, cfg.pair_min_gap, cfg.pair_max_gap,
+                               cfg.ranking_relative)
 
 
 def _augment_batch(scenes: SceneSet, idx, rng):

@@ -67,11 +67,24 @@ def contrastive_loss(anchor, cf, effects, valid, temperature: float = 0.2, gener
     return torch.where(usable, per_scene, torch.zeros_like(per_scene)).mean()
 
 
-def ranking_loss(anchor, cf, effects, valid, margin: float = 0.001, min_gap: float = 0.2, max_gap: float = 0.5):
+def ranking_loss(anchor, cf, effects, valid, margin: float = 0.001, min_gap: float = 0.2, max_gap: float = 0.5,
+                 relative: bool = False):
     """Margin ranking per scene over pairs with E_i < E_j (gap within [min_gap, max_gap]):
     max(0, d_i - d_j + margin), so a larger effect must give a larger embedding distance.
-    Scenes without such a pair contribute exactly zero."""
-    d = cosine_distance(anchor[:, None], cf)                                # (B, K)
+    Scenes without such a pair contribute exactly zero. anchor (B, p); cf (B, K, p); effects, valid (B, K)."""
+    return ranking_hinge(cosine_distance(anchor[:, None], cf), effects, valid, margin, min_gap, max_gap, relative)
+
+
+def ranking_hinge(d, effects, valid, margin: float = 0.001, min_gap: float = 0.2, max_gap: float = 0.5,
+                  relative: bool = False):
+    """``ranking_loss`` of the distances d (B, K) themselves. With ``relative`` each scene's distances
+    are first divided by their mean over its counterfactuals, so that shrinking every distance of a
+    scene alike leaves the loss unchanged: only the order of the distances counts (ours, not the
+    paper's: its absolute hinge is met by shrinking every distance, docs/results.md)."""
+    if relative:
+        count = valid.sum(1, keepdim=True).clamp(min=1)
+        d = torch.where(valid, d, torch.zeros_like(d))
+        d = d / (d.sum(1, keepdim=True) / count).clamp(min=1e-12)
     gap = effects[:, None, :] - effects[:, :, None]                         # [b, i, j] = E_j - E_i
     pair = valid[:, :, None] & valid[:, None, :] & (gap >= min_gap) & (gap <= max_gap)
     hinge = torch.relu(d[:, :, None] - d[:, None, :] + margin)             # d_i - d_j + m

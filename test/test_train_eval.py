@@ -92,6 +92,11 @@ def test_resume_continues_and_eval_reports(tmp_path, data):
     assert r.returncode == 0, r.stderr[-2000:]
     assert [row["epoch"] for row in _rows(run)] == ["1", "2"]
     assert (run / "epoch_2.pt").exists() and not (run / "epoch_1.pt").exists()   # kept from when asked
+    (run / "metrics.csv").write_text("")              # a log whose header never reached the disk
+    r = run_cli("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=3", "--resume",
+                "--quiet")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert [row["epoch"] for row in _rows(run)] == ["3"]
     out = tmp_path / "eval.json"
     r = run_cli("eval", "--model", run / "best.pt", "--data", data / "val", "--json", out, "--plots", tmp_path / "p")
     assert r.returncode == 0, r.stderr[-2000:]

@@ -119,11 +119,13 @@ class TrainingObjective(torch.nn.Module):
 
 
 def _open_log(path: Path, resume: bool):
-    fresh = not (resume and path.exists())
+    # An empty log is a fresh one: a run stopped before its first epoch ended may have left no header.
+    fresh = not (resume and path.exists() and path.stat().st_size > 0)
     f = open(path, "w" if fresh else "a", newline="")
     writer = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
     if fresh:
         writer.writeheader()
+        f.flush()
     return f, writer
 
 

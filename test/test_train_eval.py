@@ -65,6 +65,9 @@ def test_frozen_projection_head_keeps_its_initial_weights(tmp_path, data):
         if name.startswith("projection."):
             assert torch.equal(before[name], after[name]), name
     assert not torch.equal(before["embed.weight"], after["embed.weight"])
+    r = run_cli("train", "--config", _config(tmp_path, data, "ranking", init=str(first / "last.pt"), epochs=2),
+                "--out", frozen, "--set", f"model={TINY}", "--resume", "--quiet")     # head no longer frozen
+    assert r.returncode != 0 and "freeze_projection" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_counterfactual_sample_always_holds_a_causal_and_a_non_causal_neighbour():

@@ -156,7 +156,11 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     if resume and last.exists():
         blob = checkpoint.read(last)
         model.load_state_dict(blob["state_dict"])
-        optimiser.load_state_dict(blob["extra"]["optimiser"])
+        try:
+            optimiser.load_state_dict(blob["extra"]["optimiser"])
+        except ValueError:
+            raise ValueError(f"{last}: its optimiser state does not fit this run's trainable parameters "
+                             f"(was freeze_projection changed?)") from None
         start_epoch, best = int(blob["extra"]["epoch"]), dict(blob["extra"]["best"])
     elif rank == 0:
         write_json(out / "config.json", cfg.to_dict())

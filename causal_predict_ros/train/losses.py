@@ -75,6 +75,13 @@ def ranking_loss(anchor, cf, effects, valid, margin: float = 0.001, min_gap: flo
     return ranking_hinge(cosine_distance(anchor[:, None], cf), effects, valid, margin, min_gap, max_gap, relative)
 
 
+def ranking_pairs(effects, valid, min_gap: float = 0.2, max_gap: float = 0.5):
+    """(B, K, K) bool: [b, i, j] where counterfactuals i and j are both valid and E_j - E_i lies in
+    [min_gap, max_gap] (the pairs the ranking loss compares). effects, valid (B, K)."""
+    gap = effects[:, None, :] - effects[:, :, None]                         # [b, i, j] = E_j - E_i
+    return valid[:, :, None] & valid[:, None, :] & (gap >= min_gap) & (gap <= max_gap)
+
+
 def ranking_hinge(d, effects, valid, margin: float = 0.001, min_gap: float = 0.2, max_gap: float = 0.5,
                   relative: bool = False):
     """``ranking_loss`` of the distances d (B, K) themselves. With ``relative`` each scene's distances
@@ -85,8 +92,7 @@ def ranking_hinge(d, effects, valid, margin: float = 0.001, min_gap: float = 0.2
         count = valid.sum(1, keepdim=True).clamp(min=1)
         d = torch.where(valid, d, torch.zeros_like(d))
         d = d / (d.sum(1, keepdim=True) / count).clamp(min=1e-12)
-    gap = effects[:, None, :] - effects[:, :, None]                         # [b, i, j] = E_j - E_i
-    pair = valid[:, :, None] & valid[:, None, :] & (gap >= min_gap) & (gap <= max_gap)
+    pair = ranking_pairs(effects, valid, min_gap, max_gap)
     hinge = torch.relu(d[:, :, None] - d[:, None, :] + margin)             # d_i - d_j + m
     count = pair.sum((1, 2))
     per_scene = (hinge * pair).sum((1, 2)) / count.clamp(min=1)

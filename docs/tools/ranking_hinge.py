@@ -18,11 +18,11 @@ import torch
 
 from causal_predict_ros.files import write_json
 from causal_predict_ros.model import checkpoint
+from causal_predict_ros.model.autobots import OBS
 from causal_predict_ros.sim.params import CAUSAL_MIN, NON_CAUSAL_MAX
 from causal_predict_ros.train.config import TrainConfig
 from causal_predict_ros.train.data import EGO, counterfactual_batch, load_scenes, to_tensors
-
-OBS = 8
+from causal_predict_ros.train.losses import ranking_pairs
 
 
 @torch.no_grad()
@@ -45,9 +45,10 @@ def distances(model, scenes, idx, batch: int = 64):
 def summary(rows, effects, d, cfg: TrainConfig) -> dict:
     ordered, satisfied, hinge = [], [], []
     for r in np.unique(rows):
-        e, dist = effects[rows == r], d[rows == r]
-        gap = e[None, :] - e[:, None]                       # [i, j] = E_j - E_i
-        i, j = np.nonzero((gap >= cfg.pair_min_gap) & (gap <= cfg.pair_max_gap))
+        e, dist = torch.from_numpy(effects[rows == r][None]), d[rows == r]
+        pair = ranking_pairs(e, torch.ones_like(e, dtype=torch.bool), cfg.pair_min_gap, cfg.pair_max_gap)
+        i, j = pair[0].nonzero(as_tuple=True)
+        i, j = i.numpy(), j.numpy()
         ordered.extend(dist[j] > dist[i])
         h = np.maximum(0.0, dist[i] - dist[j] + cfg.margin)
         satisfied.extend(h == 0)

@@ -10,10 +10,12 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from causal_predict_ros.files import write_json
 from causal_predict_ros.train.config import TrainConfig
 from causal_predict_ros.train.data import EGO, counterfactual_batch, load_scenes
+from causal_predict_ros.train.losses import ranking_pairs
 
 
 def main() -> None:
@@ -31,9 +33,9 @@ def main() -> None:
         effects = scenes.effects[idx[picked], EGO, agents]
         pairs = np.zeros(len(idx), dtype=np.int64)
         for r in range(len(idx)):
-            e = effects[picked == r]
-            gap = e[None, :] - e[:, None]
-            pairs[r] = ((gap >= cfg.pair_min_gap) & (gap <= cfg.pair_max_gap)).sum()
+            e = torch.from_numpy(effects[picked == r][None])
+            pairs[r] = int(ranking_pairs(e, torch.ones_like(e, dtype=torch.bool), cfg.pair_min_gap,
+                                         cfg.pair_max_gap).sum())
         rows.append({"cf_per_scene": per_scene, "counterfactuals_per_scene": round(len(picked) / len(idx), 2),
                      "scenes_with_a_pair": round(float((pairs > 0).mean()), 3),
                      "pairs_per_scene": round(float(pairs.mean()), 2)})

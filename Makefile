@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip --quiet --disable-pip-version-check
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test demo bench colcon clean
+.PHONY: venv lint test demo bench colcon clean
 
 venv: $(STAMP)
 
@@ -21,7 +21,15 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	-$(PIP) install pyrvo==0.4.3
 	@touch $(STAMP)
 
-test: venv
+# ruff (ruff.toml) over the whole repository; mypy (mypy.ini) over the core packages. Both run, so that
+# one report does not hide the other; lint fails if either finds something.
+lint: venv
+	@status=0; \
+	echo "$(VENV)/bin/ruff check ."; $(VENV)/bin/ruff check . || status=1; \
+	echo "$(VENV)/bin/mypy --config-file mypy.ini"; $(VENV)/bin/mypy --config-file mypy.ini || status=1; \
+	exit $$status
+
+test: venv lint
 	$(PY) -m pytest -q test
 
 demo: venv

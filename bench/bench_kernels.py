@@ -1,8 +1,9 @@
 """Why model/fast_layers.py exists: torch's stock kernels against plain matmuls at this model's shapes.
 
 Times, interleaved, (1) softmax over rows of 12 (decoder self-attention) and of 30 (social attention
-at 30 agents), torch.softmax against exp-and-divide (fast_layers.softmax takes the latter below 16), and (2) the decoder stack of a shipped model,
-``nn.TransformerDecoderLayer`` one by one against fast_layers.decode, for 70 and 520 rows (what a
+at 30 agents), torch.softmax against exp-and-divide (fast_layers.softmax takes the latter below 16),
+and (2) the decoder stack of a shipped model, ``nn.TransformerDecoderLayer`` one by one against
+fast_layers.decode, for 70 and 520 rows (what a
 removal pass decodes at 10 and 30 agents). Both give the same numbers to float rounding.
 
     .venv/bin/python bench/bench_kernels.py [--threads 2]
@@ -19,8 +20,8 @@ import torch
 from bench_labels import machine
 from bench_predict import interleaved
 from causal_predict_ros import Predictor
+from causal_predict_ros.constants import PRED_FRAMES as PRED
 from causal_predict_ros.model import fast_layers
-from causal_predict_ros.model.autobots import PRED
 
 
 def main() -> None:
@@ -37,10 +38,10 @@ def main() -> None:
         for shape in ((70, 4, 12, 12), (30, 24, 8, 4, 30)):
             s = torch.randn(shape)
 
-            def manual():
+            def manual(s=s):
                 e = (s - s.amax(-1, keepdim=True)).exp()
                 return e / e.sum(-1, keepdim=True)
-            stock, divide = interleaved([lambda: torch.softmax(s, -1), manual], args.repeats)
+            stock, divide = interleaved([lambda s=s: torch.softmax(s, -1), manual], args.repeats)
             rows.append({"op": "softmax", "shape": list(shape), "torch_us": float(np.median(stock) * 1000),
                          "exp_divide_us": float(np.median(divide) * 1000),
                          "max_difference": float((torch.softmax(s, -1) - manual()).abs().max()),
@@ -51,13 +52,13 @@ def main() -> None:
             mem, pad = torch.randn(r, 8, d), torch.rand(r, 8) < 0.2
             pad[:, -1] = False
 
-            def stock():
+            def stock(r=r, mem=mem, pad=pad):
                 q = model.queries.expand(r, PRED, d)
                 for layer in layers:
                     q = layer(q, mem, memory_key_padding_mask=pad)
                 return q
 
-            def fast():
+            def fast(mem=mem, pad=pad):
                 return fast_layers.decode(layers, model.queries, mem, pad)
 
             a, b = interleaved([stock, fast], max(args.repeats // 10, 5))

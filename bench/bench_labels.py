@@ -18,10 +18,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from causal_predict_ros.constants import N_FRAMES
 from causal_predict_ros.sim import rvo2_reference
 from causal_predict_ros.sim.engine import Crowd
 from causal_predict_ros.sim.labels import label
-from causal_predict_ros.sim.params import N_FRAMES, SimParams
+from causal_predict_ros.sim.params import SimParams
 from causal_predict_ros.sim.scenarios import sample_batch
 
 

@@ -7,7 +7,8 @@ process, which computes the effects). ``--soak S`` then runs
 simulator_node and predictor_node together for S seconds (600 for the 10-minute check) and samples both
 processes' memory, to show it stays flat.
 
-    .venv/bin/python bench/bench_nodes.py [--model synthetic_ranking_present] [--agents 10 30 60] [--seconds 20] [--soak 600]
+    .venv/bin/python bench/bench_nodes.py [--model synthetic_ranking_present] [--agents 10 30 60] \
+        [--seconds 20] [--soak 600]
 """
 from __future__ import annotations
 
@@ -26,7 +27,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_labels import machine  # noqa: E402
 from bench_predict import BouncingCrowd  # noqa: E402
-
 from causal_predict_ros.dds import loopback_env, node_command  # noqa: E402
 
 ENV = loopback_env()
@@ -45,7 +45,8 @@ TICKS = os.sysconf("SC_CLK_TCK")
 
 
 def node(module, **params):
-    return subprocess.Popen(node_command(module, **params), env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return subprocess.Popen(node_command(module, **params), env=ENV,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def tree(pid: int) -> list[int]:
@@ -166,6 +167,14 @@ def latency_run(harness: Harness, model: str, n: int, effects: bool, seconds: fl
         row["node_counts"] = {k: harness.diagnostics.get(k) for k in ("frames_received", "frames_predicted",
                                                                       "frames_skipped", "frames_with_effects",
                                                                       "effect_frames_skipped")}
+        # The node's own latencies (arrival to publication, /diagnostics), and whether the forecasts came
+        # before the effects of the same frames: moved here from test_nodes.py, a timing, not a behaviour.
+        node_latency = {k: harness.diagnostics.get(k) for k in ("latency_p50_ms", "latency_p95_ms",
+                                                                "effects_latency_p50_ms", "effects_latency_p95_ms")}
+        row["node_latency"] = node_latency
+        if effects and node_latency["latency_p50_ms"] and node_latency["effects_latency_p50_ms"]:
+            row["forecasts_p50_not_behind_effects_p50"] = (float(node_latency["latency_p50_ms"])
+                                                           <= float(node_latency["effects_latency_p50_ms"]))
         return row
     finally:
         pred.terminate()
@@ -216,7 +225,8 @@ def main() -> None:
         for effects in (True, False):
             rows.append(latency_run(harness, args.model, n, effects, args.seconds, args.threads))
             print(json.dumps(rows[-1]), flush=True)
-    result = {"machine": machine(), "input_rate_hz": 10.0, "model": args.model, "torch_threads": args.threads, "latency": rows}
+    result = {"machine": machine(), "input_rate_hz": 10.0, "model": args.model, "torch_threads": args.threads,
+              "latency": rows}
     if args.soak > 0:
         result["soak"] = soak(args.model, args.soak)
         print(json.dumps(result["soak"]), flush=True)

@@ -29,6 +29,7 @@ import torch
 
 from bench_labels import machine
 from causal_predict_ros import Predictor
+from causal_predict_ros.constants import FRAME_DT
 from causal_predict_ros.model import removal
 from causal_predict_ros.model.autobots import Forecaster
 
@@ -39,7 +40,7 @@ def crowd(n: int, rng, density: float = 0.15) -> np.ndarray:
     start = rng.uniform(-side / 2, side / 2, (n, 2))
     heading = rng.uniform(0, 2 * np.pi, n)
     speed = rng.uniform(1.0, 1.4, n)
-    vel = np.stack([np.cos(heading), np.sin(heading)], -1) * speed[:, None] * 0.4
+    vel = np.stack([np.cos(heading), np.sin(heading)], -1) * speed[:, None] * FRAME_DT
     return start[:, None] + vel[:, None] * np.arange(-7, 1)[None, :, None]
 
 
@@ -51,7 +52,7 @@ class BouncingCrowd:
         h = crowd(n, np.random.default_rng(seed))
         self.half = np.sqrt(n / 0.15) / 2
         self.pos = np.clip(h[:, -1], -self.half, self.half)
-        self.vel = (h[:, -1] - h[:, -2]) / 0.4
+        self.vel = (h[:, -1] - h[:, -2]) / FRAME_DT
 
     def step(self, dt: float = 0.1) -> None:
         self.pos = self.pos + self.vel * dt
@@ -159,7 +160,7 @@ def layouts(predictor: Predictor, repeats: int) -> list[dict]:
         for density in (0.05, 0.15, 0.4):
             hist, valid, _ = predictor._tensors(crowd(n, rng, density)[None])
 
-            def run(dense):
+            def run(dense, hist=hist, valid=valid):
                 def call():
                     with torch.inference_mode():
                         return removal.removal_effects(predictor.model, hist, valid, dense=dense)
@@ -179,7 +180,7 @@ def allocator_child(model: str, threads: int, retain: bool, repeats: int) -> dic
     rng, out = np.random.default_rng(0), {"retain_memory": retain}
     for n in (10, 30):
         h = crowd(n, rng)
-        batched, loop = interleaved([lambda: predictor.predict(h), lambda: naive(predictor, h)], repeats)
+        batched, loop = interleaved([lambda h=h: predictor.predict(h), lambda h=h: naive(predictor, h)], repeats)
         before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         for _ in range(repeats):
             predictor.predict(h)
@@ -216,9 +217,9 @@ def compare(predictor: Predictor, other: Predictor, args, rng) -> list[dict]:
     rows = []
     for n in args.agents:
         for h in [crowd(n, rng) for _ in range(args.crowds)]:
-            times = interleaved([lambda: predictor.predict(h), lambda: other.predict(h),
-                                 lambda: predictor.predict(h, effects=False),
-                                 lambda: other.predict(h, effects=False)], args.repeats)
+            times = interleaved([lambda h=h: predictor.predict(h), lambda h=h: other.predict(h),
+                                 lambda h=h: predictor.predict(h, effects=False),
+                                 lambda h=h: other.predict(h, effects=False)], args.repeats)
             a, b, fa, fb = (float(np.median(t)) for t in times)
             rows.append({"agents": n, "effects_median_ms": [round(a, 2), round(b, 2)],
                          "forecasts_only_median_ms": [round(fa, 2), round(fb, 2)],
@@ -235,13 +236,13 @@ def speedups(predictor: Predictor, args, rng) -> list[dict]:
         crowds = [crowd(n, rng) for _ in range(args.crowds)]
         batched, loop, ratios, check = [], [], [], 0.0
         for h in crowds:
-            b, naive_ms = interleaved([lambda: predictor.predict(h), lambda: naive(predictor, h)], args.repeats)
+            b, naive_ms = interleaved([lambda h=h: predictor.predict(h), lambda h=h: naive(predictor, h)], args.repeats)
             batched.append(b)
             loop.append(naive_ms)
             ratios.append(float(np.median(naive_ms) / np.median(b)))
             check = max(check, float(np.nanmax(np.abs(predictor.predict(h).effects - naive(predictor, h)))))
         batched, loop = np.concatenate(batched), np.concatenate(loop)
-        forecasts_only = timed(lambda: predictor.predict(crowds[0], effects=False), args.repeats)
+        forecasts_only = timed(lambda first=crowds[0]: predictor.predict(first, effects=False), args.repeats)
         rows.append({"agents": n, "crowds": args.crowds, "effects_median_ms": float(np.median(batched)),
                      "effects_p95_ms": float(np.percentile(batched, 95)),
                      "naive_loop_median_ms": float(np.median(loop)),

@@ -23,8 +23,9 @@ import torch
 from bench_labels import machine
 from bench_predict import interleaved
 from causal_predict_ros import Predictor
+from causal_predict_ros.constants import OBS_FRAMES as OBS
+from causal_predict_ros.constants import PRED_FRAMES as PRED
 from causal_predict_ros.model import fast_layers
-from causal_predict_ros.model.autobots import OBS, PRED
 
 ROWS = (10, 30, 60, 110, 200)
 
@@ -75,7 +76,8 @@ def main() -> None:
             mem, pad = torch.randn(r, OBS, d), torch.rand(r, OBS) < 0.2
             pad[:, -1] = False
             eager_ms, compiled_ms = (float(np.median(t)) for t in
-                                     interleaved([lambda: decoder(mem, pad), lambda: compiled(mem, pad)],
+                                     interleaved([lambda mem=mem, pad=pad: decoder(mem, pad),
+                                                  lambda mem=mem, pad=pad: compiled(mem, pad)],
                                                  args.repeats))
             measured.append({"rows": r, "eager_ms": round(eager_ms, 3), "compiled_ms": round(compiled_ms, 3),
                              "max_difference": float((decoder(mem, pad) - compiled(mem, pad)).abs().max())})

@@ -20,8 +20,8 @@ import torch
 from bench_labels import machine
 from causal_predict_ros.model import checkpoint
 from causal_predict_ros.model.autobots import Forecaster
+from causal_predict_ros.sim.scene_set import load_scenes
 from causal_predict_ros.train import config as train_config
-from causal_predict_ros.train.data import load_scenes
 from causal_predict_ros.train.loop import TrainingObjective
 
 
@@ -76,8 +76,8 @@ def main() -> None:
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"config": str(args.config), "method": cfg.method, "threads": cfg.threads,
-                                        "batch_size": cfg.batch_size, "batches": args.batches, "torch": torch.__version__,
-                                        "machine": machine(), **result}, indent=2) + "\n")
+                                        "batch_size": cfg.batch_size, "batches": args.batches,
+                                        "torch": torch.__version__, "machine": machine(), **result}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The DDS environment every process of ours runs in: Fast DDS kept on loopback (SPEC.md).
+"""The DDS environment every process of ours runs in: Fast DDS kept on loopback (docs/interfaces.md, "DDS on loopback").
 
 Fast DDS 2.14 reads its XML profile from FASTRTPS_DEFAULT_PROFILES_FILE; config/fastdds_loopback.xml
 binds everything to 127.0.0.1 (test/test_nodes.py checks the sockets of a running node).

@@ -1,9 +1,10 @@
-"""Atomic file writes: a reader, or a resumed run, never sees a half-written output."""
+"""Atomic file writes (a reader, or a resumed run, never sees a half-written output) and .npz reading."""
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -34,3 +35,19 @@ def write_npz(path: Path, arrays: dict) -> None:
 def write_json(path: Path, obj) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(obj, indent=2) + "\n")
+
+
+def read_npz(path: Path, error: type[Exception], what: str = "a readable .npz archive") -> dict:
+    """Every array of the .npz archive at ``path``, pickles refused; ``error`` (the caller's
+    CausalPredictError) with a one-line message for a file that is not such an archive."""
+    try:
+        z = np.load(path, allow_pickle=False)
+        arrays = None
+        if isinstance(z, np.lib.npyio.NpzFile):
+            with z:
+                arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:   # how np.load rejects a file
+        raise error(f"{path}: not {what} ({e})") from None
+    if arrays is None:
+        raise error(f"{path}: not {what} (a single array, not an .npz archive)")
+    return arrays

@@ -1,4 +1,4 @@
-# simulator_node parameters (README.md, "Nodes"); used by launch/demo.launch.py.
+# simulator_node parameters (docs/interfaces.md, "Node parameters"); used by launch/demo.launch.py.
 simulator_node:
   ros__parameters:
     scenario: open_area       # open_area, density, narrow_street

@@ -1,6 +1,6 @@
 # A lighter forecaster: one decoder layer instead of two (bench/bench_row_cost.py: the decoder's work per
 # decoded row bounds the removal pass's speed-up). Adapted from the two-layer baseline with its second
-# decoder layer dropped (docs/tools/drop_decoder_layers.py), then trained on the whole training set.
+# decoder layer dropped (tools/drop_decoder_layers.py), then trained on the whole training set.
 method: baseline
 train_data: data/open_area_train
 val_data: data/open_area_val

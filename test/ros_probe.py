@@ -5,6 +5,7 @@ discovered, a message arrived), with a generous deadline, never a fixed sleep.
 """
 from __future__ import annotations
 
+import os
 import subprocess
 import threading
 import time
@@ -12,7 +13,13 @@ import time
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from causal_predict_ros.dds import node_command
+from causal_predict_ros.dds import loopback_env, node_command
+
+# One domain for the whole test run: every module's probe (this process) and the nodes it starts join it.
+# (A domain per module would not work: pytest imports every module before running any, so the last
+# module's os.environ would win for all the probes.)
+ENV = loopback_env()
+os.environ.update(ENV)
 
 WAIT = 60.0   # s: the deadline for anything to happen on a loaded CI machine
 

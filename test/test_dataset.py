@@ -9,7 +9,6 @@ import pytest
 
 from causal_predict_ros.sim import dataset
 from causal_predict_ros.sim.dataset import DatasetError, generate, load
-
 from helpers import run_cli
 
 STATS_KEYS = {"scenes", "agents_per_scene", "non_causal_per_scene", "direct_causal_per_scene",

@@ -1,11 +1,10 @@
-"""Counterfactual labels: removal semantics and REFERENCE.md's category rules."""
+"""Counterfactual labels: removal semantics and the category rules of docs/reference.md."""
 import numpy as np
 import pytest
 
 from causal_predict_ros.sim.engine import Crowd, rollout
 from causal_predict_ros.sim.labels import categorise, label
-from causal_predict_ros.sim.params import (AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL, NO_LABEL, NON_CAUSAL,
-                                           SimParams)
+from causal_predict_ros.sim.params import AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL, NO_LABEL, NON_CAUSAL, SimParams
 
 P = SimParams()
 

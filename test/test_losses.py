@@ -31,6 +31,28 @@ def test_ranking_pairs_respect_the_effect_gap():
     assert ranking_loss(anchor, cf, torch.tensor([[0.1, 0.4]]), valid) > 0.0
 
 
+def test_ranking_hinge_by_hand_zero_when_ordered_beyond_the_margin_positive_otherwise():
+    # Effects 0.1, 0.4, 0.7: the pairs (0, 1) and (1, 2) have gaps 0.3, inside [0.2, 0.5]; (0, 2) has 0.6,
+    # outside. Each pair costs max(0, d_i - d_j + margin); a scene's loss is the mean over its pairs.
+    effects = torch.tensor([[0.1, 0.4, 0.7]])
+    valid = torch.ones(1, 3, dtype=torch.bool)
+    ordered = torch.tensor([[0.1, 0.2, 0.3]])             # each pair ordered by 0.1, more than the margin
+    assert ranking_hinge(ordered, effects, valid).item() == 0.0
+    reversed_ = torch.tensor([[0.3, 0.2, 0.1]])           # each pair costs 0.1 + 0.001
+    assert torch.isclose(ranking_hinge(reversed_, effects, valid), torch.tensor(0.101))
+    barely = torch.tensor([[0.1, 0.1005, 0.3]])           # pair (0, 1) ordered by less than the margin
+    assert torch.isclose(ranking_hinge(barely, effects, valid), torch.tensor((0.001 - 0.0005) / 2), atol=1e-7)
+    # A larger margin: pair (0, 1) ordered by 0.03 costs 0.05 - 0.03; pair (1, 2), ordered by 0.17, nothing.
+    assert torch.isclose(ranking_hinge(torch.tensor([[0.1, 0.13, 0.3]]), effects, valid, margin=0.05),
+                         torch.tensor(0.02 / 2), atol=1e-7)
+    # Two scenes: the batch loss is the mean of the scenes' losses.
+    both = ranking_hinge(torch.cat([reversed_, ordered]), effects.repeat(2, 1), valid.repeat(2, 1))
+    assert torch.isclose(both, torch.tensor(0.101 / 2))
+    # The pair (0, 2), outside the gap window, does not count: here it would cost 0.401 (the mean of three
+    # pairs 0.301); only (0, 1), ordered, and (1, 2), reversed by 0.5, make the loss.
+    assert torch.isclose(ranking_hinge(torch.tensor([[0.5, 0.6, 0.1]]), effects, valid), torch.tensor(0.501 / 2))
+
+
 def test_the_paper_hinge_falls_when_every_distance_shrinks_the_relative_one_does_not():
     # The degenerate way to meet the paper's hinge: a wrongly ordered scene scaled down 100x.
     d = torch.tensor([[0.30, 0.10, 0.20]])              # the largest effect has the smallest distance

@@ -1,6 +1,5 @@
 """The forecaster: counterfactuals by masking are exact, the Predictor API, safe checkpoint loading."""
 
-import resource
 import sys
 
 import numpy as np
@@ -238,15 +237,15 @@ def test_inference_decoder_shortcut_equals_the_layers(layers):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
-def test_loaded_predictor_does_not_page_fault_on_each_removal_pass(model_file):
-    # glibc's defaults map or trim the pass's large blocks anew each call (hundreds of faults at 12
-    # agents); with freed memory kept, repeated calls reuse the same pages.
+def test_retaining_freed_memory_leaves_repeated_removal_passes_unchanged(model_file):
+    # The allocator setting only keeps freed blocks for reuse: every call on reused memory gives the same
+    # numbers as the first. (Its point, no page faults on each pass, is a measurement:
+    # bench/bench_predict.py --allocator, docs/benchmarks/predict_allocator.json.)
     p = Predictor.load(model_file)
     assert allocator.retain_freed_memory()
     h = _scene(12, seed=4)
-    for _ in range(3):
-        p.predict(h)
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(10):
-        p.predict(h)
-    assert (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 10 < 100
+    first = p.predict(h)
+    for _ in range(5):
+        again = p.predict(h)
+        np.testing.assert_array_equal(again.forecasts, first.forecasts)
+        np.testing.assert_array_equal(again.effects, first.effects)

@@ -52,6 +52,7 @@ def test_core_imports_no_rclpy():
 
 def test_parameter_files_name_only_declared_parameters():
     import re
+
     import yaml
     for node in ("simulator", "predictor"):
         source = (ROOT / "causal_predict_ros" / "nodes" / f"{node}_node.py").read_text()

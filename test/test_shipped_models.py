@@ -1,4 +1,4 @@
-"""The models in models/ load by name and meet SPEC.md's Predictor API; the folder stays small."""
+"""The models in models/ load by name and meet the Predictor API of docs/interfaces.md; the folder stays small."""
 from pathlib import Path
 
 import numpy as np
@@ -9,11 +9,24 @@ from causal_predict_ros import Predictor
 MODELS = Path(__file__).resolve().parents[1] / "models"
 
 
-@pytest.mark.parametrize("name", ["synthetic_baseline", "synthetic_ranking"])
-def test_shipped_model_predicts(name):
-    assert (MODELS / f"{name}.pt").exists() and (MODELS / f"{name}.md").exists()
+# Every model in models/, read from the folder: a model added there is covered without editing this.
+SHIPPED = sorted(p.stem for p in MODELS.glob("*.pt"))
+
+
+def test_the_predictor_nodes_default_model_is_shipped():
+    pytest.importorskip("rclpy")            # importing the node module needs rclpy importable, not initialised
+    from causal_predict_ros.nodes.predictor_node import DEFAULT_MODEL
+    assert DEFAULT_MODEL in SHIPPED, f"predictor_node's default model {DEFAULT_MODEL!r} is not in {MODELS}"
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_model_loads_by_name_and_predicts(name):
+    from causal_predict_ros.model.predictor import resolve_model
+    from causal_predict_ros.train.config import METHODS
+    assert (MODELS / f"{name}.md").exists(), "a shipped model comes with its model card"
+    assert resolve_model(name) == MODELS / f"{name}.pt"
     p = Predictor.load(name)
-    assert p.metadata["method"] in ("baseline", "ranking")
+    assert p.metadata["method"] in METHODS
     t = np.arange(8)[:, None] * 0.4
     history = np.stack([np.hstack([-4 + t, 0 * t]), np.hstack([4 - t, 0.3 + 0 * t]), np.hstack([0 * t, -3 + t])])
     out = p.predict(history)

@@ -55,9 +55,14 @@ def test_time_jumping_back_resets_and_small_steps_back_are_refused():
     with pytest.raises(FrameError, match="not after"):
         h.update(newest - 0.3, [1], [[0.0, 0.0]])
     assert h.newest == newest and h.resets == 0
-    h.update(0.0, [1], [[9.0, 9.0]])                         # the bag looped
+    for k, t in enumerate((0.0, 0.1)):                       # the bag looped: unconfirmed at first
+        with pytest.raises(FrameError, match="not after"):
+            h.update(t, [1], [[9.0, 9.0 + k]])
+        assert h.newest == newest and h.resets == 0
+    h.update(0.2, [1], [[9.0, 9.2]])                         # the third frame in a row confirms it
     ids, hist = h.window()
-    assert h.resets == 1 and np.isnan(hist[0, :-1]).all() and hist[0, -1].tolist() == [9.0, 9.0]
+    assert h.resets == 1 and h.newest == 0.2
+    assert np.isnan(hist[0, :-1]).all() and hist[0, -1].tolist() == [9.0, 9.2]
 
 
 @pytest.mark.parametrize("ids, pos, message", [

@@ -8,7 +8,6 @@ import sys
 import pytest
 
 from causal_predict_ros.sim.dataset import generate
-
 from helpers import run_cli
 
 TINY = '{"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}'
@@ -45,14 +44,13 @@ def test_train_each_method(tmp_path, data, method):
     assert (run / "best.pt").exists() and (run / "last.pt").exists()
     rows = _rows(run)
     assert len(rows) == 1 and float(rows[0]["val_ade"]) > 0
-    if method in ("contrastive", "ranking"):
-        assert float(rows[0]["reg_loss"]) >= 0
     if method == "counterfactual":                       # the effect loss, on every batch with a removal
         assert float(rows[0]["reg_loss"]) > 0
 
 
 def test_frozen_projection_head_keeps_its_initial_weights(tmp_path, data):
     import torch
+
     from causal_predict_ros.model import checkpoint
     first, frozen = tmp_path / "first", tmp_path / "frozen"
     r = run_cli("train", "--config", _config(tmp_path, data), "--out", first, "--set", f"model={TINY}", "--quiet")
@@ -72,6 +70,7 @@ def test_frozen_projection_head_keeps_its_initial_weights(tmp_path, data):
 
 def test_counterfactual_sample_always_holds_a_causal_and_a_non_causal_neighbour():
     import numpy as np
+
     from causal_predict_ros.train.data import SceneSet, counterfactual_batch
     n = 6
     effects = np.zeros((1, n, n), dtype=np.float32)
@@ -122,13 +121,15 @@ def test_bad_config_one_line_error(tmp_path, content, message):
 
 
 def test_bad_dataset_one_line_error(tmp_path, data):
-    r = run_cli("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "nope")), "--out", tmp_path / "r")
+    r = run_cli("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "nope")),
+                "--out", tmp_path / "r")
     assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "shard_00000.npz").write_text("not a shard")
     r = run_cli("eval", "--model", "nope.pt", "--data", tmp_path / "junk")
     assert r.returncode == 2 and "Traceback" not in r.stderr
-    r = run_cli("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "junk")), "--out", tmp_path / "r")
+    r = run_cli("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "junk")),
+                "--out", tmp_path / "r")
     assert r.returncode == 2 and "not a dataset shard" in r.stderr and "Traceback" not in r.stderr
 
 

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from ..dds import loopback_env, node_command
+from ..errors import DemoError, UsageError
 from ..files import write_json
 from ..sim.scenarios import SCENARIOS
 
@@ -55,7 +56,7 @@ def _line(elapsed: float, s: dict) -> str:
 
 def cmd_demo(args) -> int:
     if args.duration <= 0 or args.status_every <= 0 or args.rate_hz <= 0:
-        raise ValueError("--duration, --status-every and --rate-hz must be positive")
+        raise UsageError("--duration, --status-every and --rate-hz must be positive")
     env = loopback_env()
     os.environ.update(env)                  # before rclpy loads: this process joins the same domain
     import rclpy
@@ -123,7 +124,7 @@ def cmd_demo(args) -> int:
         rclpy.try_shutdown()
     if failed:
         shutil.rmtree(staging, ignore_errors=True)
-        raise ValueError(failed)
+        raise DemoError(failed)
     shutil.rmtree(bag, ignore_errors=True)
     partial.rename(bag)
     staging.rmdir()
@@ -140,5 +141,5 @@ def cmd_demo(args) -> int:
                                                           "effects_latency_p95_ms")}, indent=1))
     print(f"bag: {bag}  plot: {args.out / 'summary.png'}")
     if any(codes.values()):
-        raise ValueError(f"a node did not shut down cleanly: {codes}")
+        raise DemoError(f"a node did not shut down cleanly: {codes}")
     return 0

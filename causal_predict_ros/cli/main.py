@@ -4,11 +4,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..errors import CausalPredictError
 from . import demo, sim, train
-
-
-class UsageError(ValueError):
-    """Bad command-line input, reported as one line."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,9 +27,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("causal-predict: interrupted", file=sys.stderr)
         return 130
-    except (ValueError, OSError) as e:
-        # Every expected failure (bad files, bad options) is a ValueError or OSError with a
-        # one-line message; anything else is a bug and keeps its traceback.
+    except (CausalPredictError, OSError) as e:
+        # Expected failures (bad options, files, configs; a file system that refuses) get one line;
+        # anything else, a ValueError from numpy or torch included, is a bug and keeps its traceback.
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"causal-predict: error: {message}", file=sys.stderr)
         return 2

@@ -4,13 +4,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-
 from .. import distributed
+from ..constants import FRAME_DT, N_FRAMES
+from ..errors import UsageError
 from ..files import write_json, write_npz
 from ..sim import dataset
 from ..sim.engine import Crowd, rollout
 from ..sim.labels import REMOVALS
-from ..sim.params import N_FRAMES, SimParams
+from ..sim.params import SimParams
 from ..sim.scenarios import SCENARIOS
 from ..sim.scenes_io import load_scenes
 
@@ -24,7 +25,8 @@ def add_parser(sub) -> None:
                                    "optional leader) and write trajectories and neighbour sets.")
     run.add_argument("--input", required=True, type=Path, help="scenes .npz")
     run.add_argument("--output", required=True, type=Path, help="output .npz (trajectories, neighbors)")
-    run.add_argument("--frames", type=int, default=N_FRAMES, help="sampled frames, 0.4 s apart (default 20)")
+    run.add_argument("--frames", type=int, default=N_FRAMES,
+                     help=f"sampled frames, {FRAME_DT:g} s apart (default {N_FRAMES})")
     run.add_argument("--no-visibility", action="store_true",
                      help="plain RVO2 neighbours (no field of view, no visibility window)")
     run.set_defaults(run=cmd_run)
@@ -58,7 +60,7 @@ def add_parser(sub) -> None:
 
 def cmd_run(args) -> int:
     if args.frames < 1:
-        raise ValueError("--frames must be at least 1")
+        raise UsageError("--frames must be at least 1")
     scenes = load_scenes(args.input)
     crowd = Crowd.from_arrays(scenes["positions"], scenes["velocities"], scenes["goals"], scenes["present"],
                               scenes["leader"])
@@ -71,7 +73,7 @@ def cmd_run(args) -> int:
 
 def cmd_generate(args) -> int:
     if args.workers < 1:
-        raise ValueError("--workers must be at least 1")
+        raise UsageError("--workers must be at least 1")
     rank, world = distributed.init()
     try:
         stats = dataset.generate(args.scenario, args.scenes, args.seed, args.out, workers=args.workers,
@@ -91,14 +93,14 @@ def cmd_show(args) -> int:
     data = dataset.load(args.data)
     try:
         scenes = [int(s) for s in args.scenes.split(",") if s.strip()]
-    except ValueError:
-        raise ValueError(f"--scenes must be comma-separated integers, not {args.scenes!r}") from None
+    except ValueError:          # int()'s refusal
+        raise UsageError(f"--scenes must be comma-separated integers, not {args.scenes!r}") from None
     n = len(data["present"])
     bad = [s for s in scenes if not 0 <= s < n]
     if bad or not scenes:
-        raise ValueError(f"scene indices must lie in 0..{n - 1}" + (f" (got {bad[0]})" if bad else ""))
+        raise UsageError(f"scene indices must lie in 0..{n - 1}" + (f" (got {bad[0]})" if bad else ""))
     if not 0 <= args.ego < data["present"].shape[1]:
-        raise ValueError(f"--ego must lie in 0..{data['present'].shape[1] - 1}")
+        raise UsageError(f"--ego must lie in 0..{data['present'].shape[1] - 1}")
     out = render(data, scenes, args.out, columns=args.columns, ego=args.ego, title=str(args.data))
     print(f"wrote {out}")
     return 0

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import DatasetError, UsageError
 from ..files import write_json
 
 
@@ -14,7 +15,7 @@ def _override(items):
     out = {}
     for item in items or []:
         if "=" not in item:
-            raise ValueError(f"--set expects key=value, got {item!r}")
+            raise UsageError(f"--set expects key=value, got {item!r}")
         key, value = item.split("=", 1)
         try:
             out[key] = json.loads(value)
@@ -50,7 +51,8 @@ def cmd_train(args) -> int:
     cfg = train_config.load(args.config, _override(args.set))
     for name in ("train_data", "val_data"):
         if not Path(getattr(cfg, name)).exists():
-            raise ValueError(f"{name} {getattr(cfg, name)} does not exist (generate it with `causal-predict sim generate`)")
+            raise DatasetError(f"{name} {getattr(cfg, name)} does not exist "
+                               "(generate it with `causal-predict sim generate`)")
     best = run(cfg, args.out, resume=args.resume, progress=not args.quiet)
     print(json.dumps(best))
     return 0
@@ -59,9 +61,11 @@ def cmd_train(args) -> int:
 def cmd_eval(args) -> int:
     from ..evaluation.metrics import evaluate
     from ..model.predictor import Predictor
-    from ..train.data import load_scenes
+    from ..sim.scene_set import load_scenes
     if args.max_scenes is not None and args.max_scenes < 1:
-        raise ValueError("--max-scenes must be positive")
+        raise UsageError("--max-scenes must be positive")
+    if args.threads < 1:
+        raise UsageError("--threads must be positive")
     predictor = Predictor.load(args.model, threads=args.threads)
     scenes = load_scenes(args.data)
     metrics = evaluate(predictor, scenes, max_scenes=args.max_scenes)

@@ -6,10 +6,12 @@ scene and given the counterfactual scene without j (both in the world frame).
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from ..sim.params import DIRECT_CAUSAL, INDIRECT_CAUSAL, NON_CAUSAL
-from ..train.data import EGO, SceneSet
+from ..constants import DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, NON_CAUSAL, OBS_FRAMES
+from ..sim.scene_set import SceneSet
 
 QUANTILES = 4
 
@@ -29,6 +31,7 @@ def scene_forecasts(predictor, scenes: SceneSet, idx: np.ndarray, with_effects: 
                               for i in range(0, len(idx), chunk)])
     if not with_effects:
         return factual, None
+    assert scenes.cf is not None        # with_effects asks for the counterfactual scenes
     N = scenes.present.shape[1]
     est = np.full((len(idx), N), np.nan)
     rows, agents = np.nonzero(scenes.present[idx])
@@ -36,7 +39,7 @@ def scene_forecasts(predictor, scenes: SceneSet, idx: np.ndarray, with_effects: 
     rows, agents = rows[keep], agents[keep]
     for i in range(0, len(rows), chunk * 4):
         r, a = rows[i:i + chunk * 4], agents[i:i + chunk * 4]
-        cf_past = scenes.cf[idx[r], a, :, :8].astype(np.float32)
+        cf_past = scenes.cf[idx[r], a, :, :OBS_FRAMES].astype(np.float32)
         cf_fc = predictor.forecast(cf_past, agent=EGO)
         est[r, a] = np.linalg.norm(cf_fc - factual[r], axis=-1).mean(-1)
     return factual, est
@@ -53,11 +56,12 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
     future = scenes.future[idx]
     scored = np.isfinite(future[:, EGO]).all((-1, -2)) & np.isfinite(factual).all((-1, -2))
     ade, fde = displacement(factual[scored], future[scored, EGO])
-    result = {"scenes": int(len(idx)), "scored": int(scored.sum()), "ade": float(ade.mean()),
+    result: dict[str, Any] = {"scenes": int(len(idx)), "scored": int(scored.sum()), "ade": float(ade.mean()),
               "fde": float(fde.mean()), "ace": None, "ace_nc": None, "ace_dc": None, "ace_ic": None,
               "ace_by_quantile": None}
     if not labelled:
         return result
+    assert scenes.effects is not None and scenes.category is not None
     true = scenes.effects[idx, EGO].astype(np.float64)
     cat = scenes.category[idx, EGO]
     pair = np.isfinite(true) & np.isfinite(est)
@@ -77,9 +81,3 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
         result[key] = float(np.polyfit(true[m], est[m], 1)[0]) if m.sum() > 2 else None
     result["_pairs"] = {"true": true[pair], "estimated": est[pair], "category": cat[pair]}
     return result
-
-
-def latency_percentiles(name: str, seconds) -> dict:
-    """``{name}_p50_ms`` and ``{name}_p95_ms`` of latencies given in seconds (None without any)."""
-    ms = np.asarray(seconds, dtype=float) * 1000
-    return {f"{name}_p{q}_ms": float(np.percentile(ms, q)) if len(ms) else None for q in (50, 95)}

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sim.params import PRED_FRAMES
+from ..constants import DIRECT_CAUSAL, FRAME_DT, INDIRECT_CAUSAL, NON_CAUSAL, PRED_FRAMES
 
-STEP = 0.4          # s between forecast steps
 MATCH_MS = 51       # a track frame within this of a forecast step's time stands for it
 OFFSETS = sorted(range(-MATCH_MS, MATCH_MS + 1), key=abs)
 
@@ -21,10 +20,13 @@ def _key(stamp: float) -> int:
 
 
 class OnlineScorer:
-    def __init__(self):
+    def __init__(self) -> None:
         self.tracks: dict[int, dict[int, np.ndarray]] = {}     # ms -> id -> (2,)
         self.pending: list[tuple[float, dict]] = []             # forecasts waiting for their future
-        self.ade, self.fde, self.cv_ade, self.cv_fde = [], [], [], []
+        self.ade: list[float] = []                              # m, per scored forecast
+        self.fde: list[float] = []
+        self.cv_ade: list[float] = []                           # constant velocity, same agents
+        self.cv_fde: list[float] = []
         self.effects: dict[int, dict] = {}
         self.truth: dict[int, dict] = {}
         self.effect_pairs: list[tuple[float, float, int]] = []  # (estimated, true, true category)
@@ -44,15 +46,15 @@ class OnlineScorer:
         self.pending.append((stamp, forecasts))
 
     def _score_ready(self, now: float) -> None:
-        horizon = PRED_FRAMES * STEP
+        horizon = PRED_FRAMES * FRAME_DT
         keep = []
         for stamp, forecasts in self.pending:
             if now < stamp + horizon - 1e-6:
                 keep.append((stamp, forecasts))
                 continue
-            future = [self._at(stamp + STEP * (k + 1)) for k in range(PRED_FRAMES)]
-            present, before = self._at(stamp), self._at(stamp - STEP)
-            if any(f is None for f in future) or present is None:
+            future = [f for k in range(PRED_FRAMES) if (f := self._at(stamp + FRAME_DT * (k + 1))) is not None]
+            present, before = self._at(stamp), self._at(stamp - FRAME_DT)
+            if len(future) < PRED_FRAMES or present is None:
                 continue
             for i, f in forecasts.items():
                 # Scored where constant velocity can be too (the agent seen 0.4 s earlier): same agents.
@@ -66,7 +68,7 @@ class OnlineScorer:
                     ade.append(d.mean())
                     fde.append(d[-1])
         self.pending = keep
-        oldest = _key(now - horizon - 2 * STEP)
+        oldest = _key(now - horizon - 2 * FRAME_DT)
         for k in [k for k in self.tracks if k < oldest]:
             del self.tracks[k]
 
@@ -99,7 +101,7 @@ class OnlineScorer:
             est, true, cat = (np.array(v) for v in zip(*self.effect_pairs))
             err = np.abs(est - true)
             out["ace"] = float(err.mean())
-            for code, name in ((0, "ace_nc"), (2, "ace_dc"), (3, "ace_ic")):
+            for code, name in ((NON_CAUSAL, "ace_nc"), (DIRECT_CAUSAL, "ace_dc"), (INDIRECT_CAUSAL, "ace_ic")):
                 out[name] = float(err[cat == code].mean()) if (cat == code).any() else None
         else:
             out.update(ace=None, ace_nc=None, ace_dc=None, ace_ic=None)

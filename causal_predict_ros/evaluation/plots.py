@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import DIRECT_CAUSAL, FRAME_DT, INDIRECT_CAUSAL, NON_CAUSAL, PRED_FRAMES
 from ..files import atomic_path
-from ..sim.params import DIRECT_CAUSAL, INDIRECT_CAUSAL
 
 
 def _pyplot():
@@ -120,16 +120,16 @@ def online_summary(summary: dict, scene, effect_pairs, latency_ms: dict, path: P
     if scene is not None:
         ids, pos, forecasts = scene
         ax.scatter(pos[:, 0], pos[:, 1], s=25, c="tab:blue", label="tracks")
-        for i, f in forecasts.items():
+        for f in forecasts.values():
             ax.plot(f[:, 0], f[:, 1], "-", c="tab:green", lw=1)
-        ax.plot([], [], "-", c="tab:green", label="forecasts (4.8 s)")
+        ax.plot([], [], "-", c="tab:green", label=f"forecasts ({PRED_FRAMES * FRAME_DT:.1f} s)")
         ax.set_aspect("equal")
         ax.legend(loc="upper right", fontsize=8)
     ax.set_title("last frame")
     ax = axes[1]
     if len(effect_pairs):
         est, true, cat = (np.array(v) for v in zip(*effect_pairs))
-        for code, name, colour in ((0, "non-causal", "tab:gray"), (DIRECT_CAUSAL, "direct", "tab:red"),
+        for code, name, colour in ((NON_CAUSAL, "non-causal", "tab:gray"), (DIRECT_CAUSAL, "direct", "tab:red"),
                                    (INDIRECT_CAUSAL, "indirect", "tab:orange")):
             m = cat == code
             ax.scatter(true[m], est[m], s=3, alpha=0.3, c=colour, label=name)

@@ -1,16 +1,20 @@
-"""The crowd topics' tables (SPEC.md): tracks, forecasts and causal effects as table columns.
+"""The crowd topics' tables (docs/interfaces.md): tracks, forecasts and causal effects as table columns.
 
 Builders turn arrays into columns for :func:`table.pack`; readers turn a decoded message back into
-arrays. Nodes, the demo and bag tools all go through these, so a topic has one definition.
+arrays. Nodes, the demo and the tools all go through these, so a topic has one definition. The track
+readers also take the other accepted inputs (MarkerArray, PoseArray); messages are duck-typed, so
+rclpy's classes and deserialised bag messages both work.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..sim.params import PRED_FRAMES as PRED
+from ..constants import FRAME_DT as STEP_DT
+from ..constants import PRED_FRAMES as PRED
+from ..errors import TableError
 from . import table
 
-STEP_DT = 0.4   # s between forecast steps
+MARKER_ADD = 0   # visualization_msgs/Marker ADD (== MODIFY); other actions carry no position
 
 
 def tracks_columns(ids, positions, velocities) -> dict:
@@ -26,6 +30,22 @@ def read_tracks(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     pos = np.stack([c["x"], c["y"]], -1).astype(np.float64)
     vel = np.stack([c.get("vx", np.zeros(n)), c.get("vy", np.zeros(n))], -1).astype(np.float64)
     return c["id"].astype(np.int64), pos, vel
+
+
+def read_marker_tracks(msg) -> tuple[object, np.ndarray, np.ndarray]:
+    """A MarkerArray of tracks (marker id = agent id, pose = position): the first marker's header, ids (n,)
+    and positions (n, 2) of the ADD markers. TableError for an array without markers."""
+    if not msg.markers:
+        raise TableError("empty MarkerArray: no header to take the stamp from")
+    adds = [m for m in msg.markers if m.action == MARKER_ADD]
+    ids = np.array([m.id for m in adds], np.int64)
+    pos = np.array([[m.pose.position.x, m.pose.position.y] for m in adds], np.float64).reshape(-1, 2)
+    return msg.markers[0].header, ids, pos
+
+
+def read_poses(msg) -> np.ndarray:
+    """A PoseArray's positions (n, 2); it has no ids (the predictor associates them)."""
+    return np.array([[p.position.x, p.position.y] for p in msg.poses], np.float64).reshape(-1, 2)
 
 
 def forecast_columns(ids, forecasts) -> dict:

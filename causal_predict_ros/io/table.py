@@ -1,4 +1,4 @@
-"""PointCloud2 as a stamped, typed table (SPEC.md, "Topics"): one codec for nodes and bag tools.
+"""PointCloud2 as a stamped, typed table (docs/interfaces.md, "Topics"): one codec for nodes and tools.
 
 A table is a dict of equal-length 1-D numpy columns. ``pack`` lays them out little-endian, one point
 per row, in the schema's field order; ``unpack`` reads any PointCloud2 by field *name* (so clouds from
@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import TableError
+
 # sensor_msgs/PointField datatype codes and their little-endian numpy types.
 INT8, UINT8, INT16, UINT16, INT32, UINT32, FLOAT32, FLOAT64 = range(1, 9)
 DTYPES = {INT8: "i1", UINT8: "u1", INT16: "<i2", UINT16: "<u2", INT32: "<i4", UINT32: "<u4",
@@ -24,10 +26,6 @@ FORECASTS: Schema = (("x", FLOAT32), ("y", FLOAT32), ("z", FLOAT32), ("id", UINT
                      ("t", FLOAT32))
 EFFECTS: Schema = (("x", FLOAT32), ("y", FLOAT32), ("z", FLOAT32), ("agent_id", UINT32),
                    ("neighbor_id", UINT32), ("effect", FLOAT32), ("category", UINT8))
-
-
-class TableError(ValueError):
-    """A PointCloud2 that is not a well-formed table of the expected schema."""
 
 
 @dataclass(frozen=True)
@@ -55,7 +53,9 @@ def pack(schema: Schema, columns: dict) -> Packed:
     rows = np.empty(lengths.pop() if lengths else 0, dtype)
     for name, _ in schema:
         rows[name] = np.asarray(columns[name]).reshape(-1)
-    fields = tuple((name, dtype.fields[name][1], code) for name, code in schema)
+    layout = dtype.fields
+    assert layout is not None       # a record dtype always has fields
+    fields = tuple((name, layout[name][1], code) for name, code in schema)
     return Packed(fields, dtype.itemsize, len(rows), rows.tobytes())
 
 

@@ -15,14 +15,18 @@ Two choices make counterfactual queries exact and cheap:
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, fields
+from typing import cast
 
 import torch
 from torch import nn
 
+from ..constants import FRAME_DT
+from ..constants import OBS_FRAMES as OBS
+from ..constants import PRED_FRAMES as PRED
+from ..errors import ConfigError
 from . import fast_layers, frames
-
-OBS, PRED = 8, 12
 
 
 @dataclass(frozen=True)
@@ -39,6 +43,11 @@ class ModelConfig:
     # None links every pair. A radius keeps a removal's influence local, which removal_effects exploits.
     social_radius: tuple | None = None
 
+    def __post_init__(self):
+        if self.social_radius is not None and len(self.social_radius) != self.encoder_layers:
+            raise ConfigError(f"social_radius needs one radius per encoder layer ({self.encoder_layers}), "
+                              f"got {list(self.social_radius)}")
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["projection"] = list(self.projection)
@@ -47,12 +56,19 @@ class ModelConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ModelConfig":
-        d = dict(d)
-        if "projection" in d:
-            d["projection"] = tuple(d["projection"])
-        if d.get("social_radius") is not None:
-            d["social_radius"] = tuple(float(r) for r in d["social_radius"])
+    def from_dict(cls, d: dict) -> ModelConfig:
+        """The config a file or a training config gives; ConfigError for unknown keys or bad values."""
+        try:
+            d = dict(d)
+            if "projection" in d:
+                d["projection"] = tuple(d["projection"])
+            if d.get("social_radius") is not None:
+                d["social_radius"] = tuple(float(r) for r in d["social_radius"])
+        except (TypeError, ValueError) as e:     # how dict(), tuple() and float() reject a value
+            raise ConfigError(f"bad model config ({e})") from None
+        unknown = sorted(set(d) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ConfigError(f"unknown model setting(s) {', '.join(unknown)}")
         return cls(**d)
 
 
@@ -60,7 +76,7 @@ def pair_features(hist, valid, origin, rot):
     """(B, T, N, N, 7): j relative to i at each step, in i's frame: offset, distance, relative velocity,
     and the rotation between the two frames (cos, sin)."""
     vel = torch.zeros_like(hist)
-    vel[..., 1:, :] = (hist[..., 1:, :] - hist[..., :-1, :]) / 0.4
+    vel[..., 1:, :] = (hist[..., 1:, :] - hist[..., :-1, :]) / FRAME_DT
     vel = vel * (valid[..., :, None] & torch.cat([valid[..., :1], valid[..., :-1]], -1)[..., None])
     pos = hist.transpose(1, 2)                                   # (B, T, N, 2)
     v = vel.transpose(1, 2)
@@ -149,9 +165,6 @@ class SocialAttention(nn.Module):
 class Forecaster(nn.Module):
     def __init__(self, cfg: ModelConfig = ModelConfig()):
         super().__init__()
-        if cfg.social_radius is not None and len(cfg.social_radius) != cfg.encoder_layers:
-            raise ValueError(f"social_radius needs one radius per encoder layer ({cfg.encoder_layers}), "
-                             f"got {list(cfg.social_radius)}")
         self.cfg = cfg
         d = cfg.d_model
         self.embed = nn.Linear(4, d)
@@ -220,7 +233,8 @@ class Forecaster(nn.Module):
         # are the first social layer's queries, keys and values: x keeps a variant axis of 1 until the
         # keep-masks of that layer's attention broadcast it to V.
         x = x[:, None]
-        for layer, (temporal, social) in enumerate(zip(self.temporal, self.social)):
+        socials = cast(Iterable[SocialAttention], self.social)   # to mypy a ModuleList holds plain Modules
+        for layer, (temporal, social) in enumerate(zip(self.temporal, socials)):
             W = x.shape[1]
             x = temporal(x.reshape(B * W * N, T, -1),
                          src_key_padding_mask=pad[:, None].expand(B, W, N, T).reshape(B * W * N, T))

@@ -11,15 +11,12 @@ from pathlib import Path
 
 import torch
 
+from ..errors import ModelLoadError
 from ..files import atomic_path
 from .autobots import Forecaster, ModelConfig
 
 FORMAT = "causal_predict_ros.forecaster"
 FORMAT_VERSION = 1
-
-
-class ModelLoadError(ValueError):
-    """A model file that is missing, corrupt or incompatible with this version."""
 
 
 def save(path: Path, model: Forecaster, metadata: dict | None = None, extra: dict | None = None) -> None:
@@ -56,6 +53,8 @@ def read(path: Path) -> dict:
 def load(path: Path) -> tuple[Forecaster, dict]:
     """The model (in eval mode) and its metadata."""
     blob = read(path)
+    # Built from the file's contents alone: a bad value there (ModelConfig's ConfigError, torch's ValueError
+    # or TypeError for a layer size, RuntimeError for weights of other shapes) is a bad file, not a bug.
     try:
         model = Forecaster(ModelConfig.from_dict(blob["config"]))
         model.load_state_dict(blob["state_dict"])

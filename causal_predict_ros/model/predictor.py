@@ -1,6 +1,8 @@
-"""The prediction path shared by the predictor node, ``bag eval`` and ``eval``."""
+"""The prediction path shared by the predictor node, ``causal-predict eval`` and training's validation."""
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -8,10 +10,41 @@ import numpy as np
 import torch
 
 from . import allocator, checkpoint
+from .autobots import OBS, PRED, Forecaster
 from .removal import removal_effects
-from .autobots import OBS, PRED
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+_PACKAGE = "causal_predict_ros"
+
+
+def _own_models_dir() -> Path:
+    """Where this copy of the package keeps its shipped models: ``<prefix>/share/causal_predict_ros/models``
+    when it runs installed (colcon, pip: setup.py's data_files; the package itself is then in
+    ``<prefix>/lib/pythonX.Y/site-packages``), else the source checkout's ``models/`` (editable install)."""
+    package_dir = Path(__file__).resolve().parents[1]
+    site = package_dir.parent
+    if site.name in ("site-packages", "dist-packages"):
+        for prefix in site.parents[:3]:     # lib/pythonX.Y/site-packages, lib/python3/dist-packages, Lib/site-packages
+            share = prefix / "share" / _PACKAGE / "models"
+            if share.is_dir():
+                return share
+    return site / "models"                  # a source checkout (editable install, tests, bench)
+
+
+MODELS_DIR = _own_models_dir()
+
+
+def shipped_model_dirs() -> list[Path]:
+    """The folders a model name is looked up in, in order: this copy's own (MODELS_DIR), then the share
+    folder of the package as registered in the ament index (AMENT_PREFIX_PATH) and under sys.prefix."""
+    dirs = [MODELS_DIR]
+    if os.environ.get("AMENT_PREFIX_PATH"):
+        try:
+            from ament_index_python.packages import get_package_prefix
+            dirs.append(Path(get_package_prefix(_PACKAGE)) / "share" / _PACKAGE / "models")
+        except (ImportError, LookupError, OSError, ValueError):     # no ament index, or not registered in it
+            pass
+    dirs.append(Path(sys.prefix) / "share" / _PACKAGE / "models")
+    return list(dict.fromkeys(dirs))
 
 
 @dataclass
@@ -21,21 +54,25 @@ class Prediction:
 
 
 def resolve_model(name_or_path) -> Path:
-    """A path, or the name of a shipped model (``synthetic_ranking`` or ``synthetic_ranking.pt``)."""
+    """A path, or the name of a shipped model (``synthetic_ranking`` or ``synthetic_ranking.pt``), looked
+    up in shipped_model_dirs(); a name found nowhere comes back as it is (loading it then fails)."""
     p = Path(name_or_path)
     if p.exists() or p.parent != Path("."):
         return p
-    shipped = MODELS_DIR / (p.name if p.suffix == ".pt" else p.name + ".pt")
-    return shipped if shipped.exists() else p
+    name = p.name if p.suffix == ".pt" else p.name + ".pt"
+    for folder in shipped_model_dirs():
+        if (folder / name).is_file():
+            return folder / name
+    return p
 
 
 class Predictor:
-    def __init__(self, model: torch.nn.Module, metadata: dict | None = None):
+    def __init__(self, model: Forecaster, metadata: dict | None = None):
         self.model = model.eval()
         self.metadata = metadata or {}
 
     @classmethod
-    def load(cls, path, threads: int | None = None, retain_memory: bool = True) -> "Predictor":
+    def load(cls, path, threads: int | None = None, retain_memory: bool = True) -> Predictor:
         """Load a checkpoint (raises ModelLoadError). ``threads`` sets torch's intra-op thread count;
         ``retain_memory`` has this process keep freed memory for the next call (allocator.py: the
         removal pass runs faster without page faults, at its peak resident size)."""

@@ -11,11 +11,13 @@ keep-mask per removal) and deleting j's history (test/test_model.py: 1e-9 in flo
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import cast
+
 import torch
 
 from . import frames
-from .autobots import PRED, Forecaster
-
+from .autobots import PRED, Forecaster, SocialAttention
 
 # The dense masked batch computes every (variant, agent) pair but gathers nothing; the sparse rows skip
 # the unchanged pairs at the price of more, smaller operations. Dense is faster while it computes at
@@ -88,7 +90,8 @@ def _sparse_encoder(model: Forecaster, inputs, changes, keep, merge):
     V, dev = len(keep), x0.device
     every = torch.arange(N, device=dev)
     rows_out = None
-    for layer, (temporal, social) in enumerate(zip(model.temporal, model.social)):
+    socials = cast(Iterable[SocialAttention], model.social)   # to mypy a ModuleList holds plain Modules
+    for layer, (temporal, social) in enumerate(zip(model.temporal, socials)):
         if layer == 0:
             # The first temporal layer sees one agent at a time: the same in every variant.
             base = temporal(x0[0], src_key_padding_mask=pad[0])                     # (N, T, d)

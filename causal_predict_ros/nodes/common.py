@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 
 import numpy as np
 import rclpy
@@ -10,10 +11,13 @@ from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker
 
+from ..errors import CausalPredictError, ParameterError
 from ..io import table
 
 
@@ -21,7 +25,7 @@ def declare(node, name: str, default, description: str, *, low=None, high=None, 
             read_only: bool = True):
     """Declare a parameter with its description (and range or choices); return its value.
 
-    A value outside the range or choices raises ValueError with the parameter's name."""
+    A value outside the range or choices raises ParameterError with the parameter's name."""
     desc = ParameterDescriptor(description=description, read_only=read_only)
     if choices:
         desc.additional_constraints = f"one of: {', '.join(choices)}"
@@ -32,9 +36,9 @@ def declare(node, name: str, default, description: str, *, low=None, high=None, 
     try:
         value = node.declare_parameter(name, default, desc).value
     except ParameterException as e:
-        raise ValueError(f"parameter {name}: {e}") from None
+        raise ParameterError(f"parameter {name}: {e}") from None
     if choices and value not in choices:
-        raise ValueError(f"parameter {name} must be one of {', '.join(choices)}, not {value!r}")
+        raise ParameterError(f"parameter {name} must be one of {', '.join(choices)}, not {value!r}")
     return value
 
 
@@ -89,23 +93,33 @@ class MarkerIds:
 
 
 def main_for(node_class, args=None) -> int:
-    """Run one node until SIGINT/SIGTERM; a bad parameter is a one-line error and exit status 2."""
-    rclpy.init(args=args)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
-    node = None
+    """Run one node until SIGINT/SIGTERM; an expected failure at start-up (a bad parameter, a model that
+    will not load) is a one-line error and exit status 2, anything else a bug with its traceback.
+
+    rclpy's own signal handler would shut the context down at once, under the node's worker threads,
+    which then fail to publish. Instead a signal only asks the spin loop to stop, and the node is torn
+    down in order while the context is still valid: its workers and child process first (``close``),
+    then the executor, the node and the context."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    node = executor = None
     try:
         node = node_class()
-        executor = rclpy.executors.MultiThreadedExecutor(num_threads=2)
+        executor = MultiThreadedExecutor(num_threads=2)
         executor.add_node(node)
-        executor.spin()
-    except ValueError as e:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except CausalPredictError as e:
         print(f"{node_class.__name__}: error: {e}", file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
     finally:
         if node is not None:
             node.close()
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -8,7 +8,7 @@ from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2
 
-from ..evaluation.metrics import latency_percentiles
+from ..evaluation.latency import latency_percentiles
 from ..evaluation.online import OnlineScorer
 from ..io import crowd as tables
 from ..io.table import TableError

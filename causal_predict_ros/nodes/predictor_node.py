@@ -10,8 +10,15 @@ never queues stale work):
   the pass computed by a child process at a lower CPU priority (tracking/effects_process.py), and
   publishes every neighbour's effect and the causal-link markers. Effects therefore come at the rate
   the CPU allows (every frame for small crowds), never delaying the forecasts behind them.
-Malformed frames (bad layout, NaN, duplicate ids, stamps going backwards) are rejected and counted; the
-node keeps serving the valid ones. Outputs carry the stamp of the tracks they were computed from.
+Malformed frames (bad layout, NaN or out-of-bound coordinates, duplicate ids, another frame_id, stamps
+going backwards) are rejected and counted; the node keeps serving the valid ones. Work per frame is
+bounded (``max_agents``, ``max_effect_agents``: tracking/online.py). Outputs carry the stamp of the
+tracks they were computed from.
+
+Topics have relative names, so a namespace or a remap moves them. The tracks subscription is best
+effort, which both reliable and best-effort publishers connect to (a stale frame is worth nothing to
+a forecaster, so nothing is lost by not asking for retransmission); the outputs are published
+reliable, which both kinds of subscriber accept.
 """
 from __future__ import annotations
 
@@ -25,19 +32,20 @@ from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..evaluation.metrics import latency_percentiles
+from ..constants import CAUSAL_MIN
+from ..errors import CausalPredictError, FrameError
+from ..evaluation.latency import latency_percentiles
 from ..io import crowd as tables
 from ..io import table
-from ..io.table import TableError
-from ..model.checkpoint import ModelLoadError
 from ..model.predictor import Predictor, resolve_model
-from ..tracking.effects_process import EffectsProcess, EffectsProcessError
-from ..tracking.history import Associator, FrameError, TrackHistory
-from ..tracking.online import ROBOT_ID, OnlinePredictor
+from ..tracking.effects_process import EffectsProcess
+from ..tracking.history import MAX_COORDINATE, StaleFrame, TrackHistory
+from ..tracking.online import Limits, OnlinePredictor
 from . import common
 from .newest import Newest
 
@@ -62,34 +70,39 @@ class PredictorNode(Node):
                                  low=0.1, high=10.0)
         forget = common.declare(self, "forget_after", 2.0, "a track unseen this long (s) starts afresh",
                                 low=0.1, high=60.0)
-        try:
-            predictor = Predictor.load(model, threads=threads)
-        except ModelLoadError as e:
-            raise ValueError(str(e)) from None
+        limits = Limits(
+            max_agents=common.declare(self, "max_agents", Limits.max_agents, "a tracks frame with more agents keeps "
+                                      "the nearest ones: to the robot when there is one, else to the frame's median "
+                                      "position", low=1, high=100000),
+            max_effect_agents=common.declare(self, "max_effect_agents", Limits.max_effect_agents, "the removal pass "
+                                             "runs on at most this many agents, nearest the same centre; the others "
+                                             "get forecasts without effects", low=2, high=10000),
+            max_coordinate=common.declare(self, "max_coordinate", MAX_COORDINATE, "a frame with |x| or |y| above "
+                                          "this (m) is rejected", low=1.0, high=1e9))
+        predictor = Predictor.load(model, threads=threads)
         # Effects are best-effort, in a process of their own (tracking/effects_process.py): the
         # forecasts, callbacks and DDS keep their latency however long a removal pass takes.
-        try:
-            self.effects_process = EffectsProcess(resolve_model(model), threads) if effects else None
-        except EffectsProcessError as e:
-            raise ValueError(str(e)) from None
-        self.online = OnlinePredictor(predictor, effects, TrackHistory(max_gap=max_gap, forget_after=forget),
-                                      effects_predictor=self.effects_process)
-        self.associator = Associator()
-        self.forecast_pub = self.create_publisher(PointCloud2, "/crowd/forecasts", 10)
-        self.effects_pub = self.create_publisher(PointCloud2, "/crowd/causal_effects", 10)
-        self.markers_pub = self.create_publisher(MarkerArray, "/crowd/markers", 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.effects_process = EffectsProcess(resolve_model(model), threads) if effects else None
+        history = TrackHistory(max_gap=max_gap, forget_after=forget, max_coordinate=limits.max_coordinate,
+                               max_tracks=10 * limits.max_agents)
+        self.online = OnlinePredictor(predictor, effects, history, effects_predictor=self.effects_process,
+                                      limits=limits)
+        self.forecast_pub = self.create_publisher(PointCloud2, "crowd/forecasts", 10)
+        self.effects_pub = self.create_publisher(PointCloud2, "crowd/causal_effects", 10)
+        self.markers_pub = self.create_publisher(MarkerArray, "crowd/markers", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         kind, callback = {"pointcloud2": (PointCloud2, self.on_cloud), "markerarray": (MarkerArray, self.on_markers),
                           "posearray": (PoseArray, self.on_poses)}[self.input]
-        self.create_subscription(kind, "/crowd/tracks", callback, 10)
+        self.create_subscription(kind, "crowd/tracks", callback, qos_profile_sensor_data)
         self.odom = None
         if odom:
-            self.create_subscription(Odometry, odom, self.on_odom, 10)
+            self.create_subscription(Odometry, odom, self.on_odom, qos_profile_sensor_data)
         self.forecast_markers = common.MarkerIds("forecasts")
         self.link_markers = common.MarkerIds("causal_links")
         # The newest window waiting for each worker, and what the diagnostics report.
         self.to_forecast, self.to_effects = Newest(), Newest()
-        self.received = self.predicted = self.with_effects = self.rejected = 0
+        self.received = self.predicted = self.with_effects = self.rejected = self.stale = self.cut = 0
+        self.closing = threading.Event()     # set first at shutdown: nothing is published after it
         self.arrivals = deque(maxlen=200)       # wall times of accepted frames
         self.latency = deque(maxlen=200)        # s from frame arrival to forecasts published
         self.effects_latency = deque(maxlen=200)   # s from frame arrival to effects published
@@ -105,46 +118,38 @@ class PredictorNode(Node):
 
     # --- input -------------------------------------------------------------------------------------
     def on_cloud(self, msg: PointCloud2) -> None:
-        self.accept(msg.header, lambda: tables.read_tracks(msg)[:2])
+        self.accept(lambda: (msg.header, *tables.read_tracks(msg)[:2]))
 
     def on_markers(self, msg: MarkerArray) -> None:
-        def read():
-            adds = [m for m in msg.markers if m.action == Marker.ADD]
-            ids = np.array([m.id for m in adds], np.int64)
-            pos = np.array([[m.pose.position.x, m.pose.position.y] for m in adds]).reshape(-1, 2)
-            return ids, pos
-        header = msg.markers[0].header if msg.markers else None
-        self.accept(header, read)
+        self.accept(lambda: tables.read_marker_tracks(msg))
 
     def on_poses(self, msg: PoseArray) -> None:
-        def read():
-            pos = np.array([[p.position.x, p.position.y] for p in msg.poses]).reshape(-1, 2)
-            if not np.isfinite(pos).all():
-                raise FrameError("non-finite position")
-            return self.associator.assign(common.to_sec(msg.header.stamp), pos), pos
-        self.accept(msg.header, read)
+        self.accept(lambda: (msg.header, None, tables.read_poses(msg)))
 
     def on_odom(self, msg: Odometry) -> None:
         p = msg.pose.pose.position
         self.odom = (common.to_sec(msg.header.stamp), p.x, p.y)
 
-    def accept(self, header, read) -> None:
+    def accept(self, read) -> None:
+        """Parse a tracks message with ``read`` () -> (header, ids or None, positions) and queue its window."""
         arrival = time.perf_counter()
         self.received += 1
         try:
-            if header is None:
-                raise FrameError("no header (empty MarkerArray)")
-            ids, pos = read()
+            header, ids, pos = read()
+            if header.frame_id != self.frame_id:
+                raise FrameError(f"tracks in frame {header.frame_id!r}, expected {self.frame_id!r} (no TF here)")
             stamp = common.to_sec(header.stamp)
+            robot = None
             if self.odom is not None and abs(stamp - self.odom[0]) <= ODOM_MAX_AGE:
-                ids = np.append(ids, ROBOT_ID)
-                pos = np.vstack([pos, self.odom[1:]])
-            window = self.online.add(stamp, ids, pos)
-        except (TableError, FrameError, ValueError) as e:
+                robot = self.odom[1:]
+            window = self.online.add(stamp, ids, pos, robot)
+        except CausalPredictError as e:
             self.rejected += 1
+            self.stale += isinstance(e, StaleFrame)
             self.last_rejection = str(e)
             self.get_logger().warning(f"rejected tracks frame: {e}", throttle_duration_sec=5.0)
             return
+        self.cut += window.cut
         self.arrivals.append(arrival)
         self.to_forecast.put((window, header, arrival))
 
@@ -153,8 +158,11 @@ class PredictorNode(Node):
         while (job := self.to_forecast.take()) is not None:
             window, header, arrival = job
             out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
-            if not self.run_stage("forecast", lambda: self.publish_forecasts(self.online.forecast(window), out_header)):
+            if not self.run_stage("forecast", lambda w=window, h=out_header: self.publish_forecasts(
+                    self.online.forecast(w), h)):
                 continue
+            if self.closing.is_set():
+                return
             self.predicted += 1
             self.agents = len(window.ids)
             self.latency.append(time.perf_counter() - arrival)
@@ -165,7 +173,8 @@ class PredictorNode(Node):
         while (job := self.to_effects.take()) is not None:
             window, header, arrival = job
             out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
-            if self.run_stage("effects", lambda: self.publish_effects(self.online.predict(window), out_header)):
+            if self.run_stage("effects", lambda w=window, h=out_header: self.publish_effects(
+                    self.online.predict(w), h)):
                 self.with_effects += 1
                 self.effects_latency.append(time.perf_counter() - arrival)
 
@@ -174,15 +183,20 @@ class PredictorNode(Node):
             stage()
             return True
         except Exception as e:                         # a failure must not kill the worker
-            self.get_logger().error(f"{name} failed: {type(e).__name__}: {e}")
+            if not self.closing.is_set():              # at shutdown, an interrupted pass is expected
+                self.get_logger().error(f"{name} failed: {type(e).__name__}: {e}")
             return False
 
     def publish_forecasts(self, result, header: Header) -> None:
+        if self.closing.is_set():
+            return
         self.forecast_pub.publish(common.cloud(table.FORECASTS, tables.forecast_columns(result.ids, result.forecasts),
                                                header))
         self.markers_pub.publish(MarkerArray(markers=self.forecast_markers_of(result, header)))
 
     def publish_effects(self, result, header: Header) -> None:
+        if self.closing.is_set():
+            return
         columns = tables.effect_columns(result.ids, result.positions, result.effects, result.category)
         self.effects_pub.publish(common.cloud(table.EFFECTS, columns, header))
         self.markers_pub.publish(MarkerArray(markers=self.link_markers_of(result, header)))
@@ -198,7 +212,7 @@ class PredictorNode(Node):
 
     def link_markers_of(self, result, header: Header) -> list[Marker]:
         m = common.marker(header, "causal_links", 0, Marker.LINE_LIST, 0.04, common.color(1, 0, 0))
-        i, j = np.nonzero(np.nan_to_num(result.effects) > 0.1)       # causal links only (REFERENCE rule)
+        i, j = np.nonzero(np.nan_to_num(result.effects) >= CAUSAL_MIN)     # causal links only
         for a, b in zip(i, j):
             m.points += [common.point(*result.positions[b], 0.1), common.point(*result.positions[a], 0.1)]
             c = common.effect_color(result.effects[a, b])
@@ -213,7 +227,8 @@ class PredictorNode(Node):
         rate = sum(1 for t in list(self.arrivals) if now - t <= 5.0) / 5.0
         values = {"input_rate_hz": round(rate, 2), "agents": self.agents, "frames_received": self.received,
                   "frames_predicted": self.predicted, "frames_skipped": self.to_forecast.skipped,
-                  "frames_rejected": self.rejected, "history_resets": self.online.history.resets,
+                  "frames_rejected": self.rejected, "frames_stale": self.stale, "frames_cut": self.cut,
+                  "history_resets": self.online.history.resets,
                   **latency_ms("latency", list(self.latency)),
                   "frames_with_effects": self.with_effects, "effect_frames_skipped": self.to_effects.skipped,
                   "effects_process_restarts": self.effects_process.restarts if self.effects_process else 0,
@@ -226,10 +241,14 @@ class PredictorNode(Node):
         self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 
     def close(self) -> None:
+        """Stop the workers and the effects process while the ROS context is still valid."""
+        self.closing.set()
         for mailbox in (self.to_forecast, self.to_effects):
             mailbox.close()
+        if self.effects_process is not None:
+            self.effects_process.stop()            # a worker waiting for its pass wakes up now
         for worker in self.workers:
-            worker.join(timeout=5.0)
+            worker.join(timeout=10.0)
         if self.effects_process is not None:
             self.effects_process.close()
 

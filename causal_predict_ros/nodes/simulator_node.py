@@ -23,13 +23,14 @@ from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ..constants import FRAME_DT
 from ..io import crowd as tables
 from ..io import table
 from ..sim.live import LiveCrowd
 from ..sim.scenarios import SCENARIOS
 from . import common
 
-GT_PERIOD = 0.4  # s of simulated time between ground-truth matrices
+GT_PERIOD = FRAME_DT   # s of simulated time between ground-truth matrices: one per model step
 
 
 class SimulatorNode(Node):
@@ -50,10 +51,10 @@ class SimulatorNode(Node):
                                      "start-up transient of the scenario's layout", low=0.0, high=600.0)
         self.crowd = self.new_crowd()
         self.lock = threading.Lock()
-        self.tracks_pub = self.create_publisher(PointCloud2, "/crowd/tracks", 10)
-        self.markers_pub = self.create_publisher(MarkerArray, "/crowd/markers", 10)
-        self.gt_pub = self.create_publisher(PointCloud2, "/crowd/causal_effects_gt", 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.tracks_pub = self.create_publisher(PointCloud2, "crowd/tracks", 10)
+        self.markers_pub = self.create_publisher(MarkerArray, "crowd/markers", 10)
+        self.gt_pub = self.create_publisher(PointCloud2, "crowd/causal_effects_gt", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10) if self.publish_clock else None
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.track_markers = common.MarkerIds("tracks")
@@ -66,12 +67,14 @@ class SimulatorNode(Node):
         period = 1.0 / self.rate_hz
         if self.publish_clock:
             self.sim_time = 0.0
-            self.timer = self.create_timer(period / self.rtf, self.on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.timer = self.create_timer(period / self.rtf, self.on_tick,
+                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
             self.timer = self.create_timer(period, self.on_tick)
         self.create_timer(1.0, self.on_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        clock = f", driving /clock at x{self.rtf:g}" if self.publish_clock else ""
         self.get_logger().info(f"{self.scenario} crowd, seed {self.seed}, {self.crowd.present.sum()} agents, "
-                               f"{self.rate_hz:g} Hz" + (f", driving /clock at x{self.rtf:g}" if self.publish_clock else ""))
+                               f"{self.rate_hz:g} Hz{clock}")
 
     def now(self) -> float:
         if self.publish_clock:

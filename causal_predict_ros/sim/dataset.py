@@ -15,21 +15,19 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import write_json, write_npz
+from ..constants import AMBIGUOUS, DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, N_FRAMES, NON_CAUSAL
+from ..errors import DatasetError
+from ..files import read_npz, write_json, write_npz
 from . import filters
 from .engine import Crowd, rollout
 from .labels import REMOVALS, label
-from .params import AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL, N_FRAMES, NON_CAUSAL, SimParams
+from .params import SimParams
 from .scenarios import SCENARIOS, sample_batch
 
 FORMAT_VERSION = 1
 SHARD_SIZE = 250
 SHARD_KEYS = ("positions", "velocities", "goals", "present", "leader", "trajectories", "neighbors",
               "cf_trajectories", "effects", "direct", "category")
-
-
-class DatasetError(ValueError):
-    """A dataset folder that cannot be read or does not match what was asked for."""
 
 
 def shard_name(k: int) -> str:
@@ -69,17 +67,18 @@ def generate_shard(scenario: str, seed: int, shard: int, n_scenes: int, removal:
 
 
 def ego_counts(category: np.ndarray, present: np.ndarray) -> dict:
-    """Per-scene counts of the ego's (slot 0) neighbours in each category, ego excluded."""
-    ego = category[:, 0, :]
+    """Per-scene counts of the ego's neighbours in each category, ego excluded."""
+    ego = category[:, EGO, :]
     others = present.copy()
-    others[:, 0] = False
+    others[:, EGO] = False
     return {name: ((ego == code) & others).sum(1) for name, code in
             (("non_causal", NON_CAUSAL), ("ambiguous", AMBIGUOUS), ("direct_causal", DIRECT_CAUSAL),
              ("indirect_causal", INDIRECT_CAUSAL))}
 
 
 def dataset_stats(out: Path, manifest: dict) -> dict:
-    counts = {k: [] for k in ("non_causal", "ambiguous", "direct_causal", "indirect_causal")}
+    counts: dict[str, list[np.ndarray]] = {k: [] for k in ("non_causal", "ambiguous", "direct_causal",
+                                                           "indirect_causal")}
     agents, candidates = [], 0
     for k in range(manifest["shards"]):
         with np.load(out / shard_name(k)) as z:
@@ -188,11 +187,11 @@ def load(path: Path) -> dict:
         raise DatasetError(f"{path}: no dataset here (expected shard_*.npz files or a .npz shard)")
     parts = []
     for f in files:
-        try:
-            with np.load(f) as z:
-                parts.append({k: z[k] for k in SHARD_KEYS})
-        except (OSError, ValueError, KeyError) as e:
-            raise DatasetError(f"{f}: not a dataset shard ({e})") from None
+        arrays = read_npz(f, DatasetError, "a dataset shard")
+        missing = [k for k in SHARD_KEYS if k not in arrays]
+        if missing:
+            raise DatasetError(f"{f}: not a dataset shard (no {', '.join(missing)})")
+        parts.append({k: arrays[k] for k in SHARD_KEYS})
     N = max(p["present"].shape[1] for p in parts)
     if any(p["present"].shape[1] != N for p in parts):
         raise DatasetError(f"{path}: shards disagree on the number of agent slots")

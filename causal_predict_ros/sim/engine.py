@@ -27,7 +27,7 @@ class Crowd:
     step_count: int = 0
 
     @classmethod
-    def from_arrays(cls, positions, velocities, goals, present, leader=None) -> "Crowd":
+    def from_arrays(cls, positions, velocities, goals, present, leader=None) -> Crowd:
         present = np.array(present, dtype=bool)
         B, N = present.shape
         slot = present[..., None]
@@ -42,11 +42,11 @@ class Crowd:
     def shape(self) -> tuple[int, int]:
         return self.present.shape
 
-    def copy(self) -> "Crowd":
+    def copy(self) -> Crowd:
         return replace(self, **{f.name: getattr(self, f.name).copy()
                                 for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray)})
 
-    def take(self, scene_index: np.ndarray) -> "Crowd":
+    def take(self, scene_index: np.ndarray) -> Crowd:
         """A new crowd made of the given scenes (repeats allowed): the counterfactual batch."""
         return replace(self, **{f.name: getattr(self, f.name)[scene_index]
                                 for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray)})

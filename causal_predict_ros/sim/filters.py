@@ -1,9 +1,10 @@
-"""Scene filters (REFERENCE.md): smooth trajectories, and an ego whose future is worth predicting."""
+"""Scene filters (docs/reference.md, "Scene filters"): smooth trajectories, and an ego whose future is
+worth predicting."""
 from __future__ import annotations
 
 import numpy as np
 
-from .params import OBS_FRAMES
+from ..constants import OBS_FRAMES
 
 MAX_TURN = np.pi / 10        # rad between consecutive frame displacements
 STATIC_STEP = 0.05           # m per frame: slower than this counts as standing (no heading to turn)

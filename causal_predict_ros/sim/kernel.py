@@ -205,9 +205,9 @@ def rollout_kernel(pos, vel, goal, present, leader, last_seen, step0, n_frames, 
         total = n_frames * steps_per_frame
         for s in range(total + (1 if record else 0)):
             for i in range(N):
-                l = leader[b, i]
-                if present[b, i] and l >= 0:
-                    goal[b, i, 0], goal[b, i, 1] = pos[b, l, 0], pos[b, l, 1]
+                lead = leader[b, i]
+                if present[b, i] and lead >= 0:
+                    goal[b, i, 0], goal[b, i, 1] = pos[b, lead, 0], pos[b, lead, 1]
             _scene_neighbours(b, pos, vel, present, last_seen, step, neighbor_dist, K, cos_half_fov,
                               near_radius, window, visibility, nb_idx, nb_count, nb_d2)
             if record and s > 0 and s % steps_per_frame == 0:

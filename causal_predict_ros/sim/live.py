@@ -3,7 +3,8 @@
 Agents that reach their goal (or wander far off) are replaced by a walker drawn from a fresh layout of
 the same scenario, with a new id, so the crowd never empties. :meth:`LiveCrowd.ground_truth` gives
 the true effect matrix by removal ``present``: from the current state, one counterfactual rollout per
-agent (all in one batch), 12 frames ahead, compared with the factual rollout (sim/labels.py's rule).
+agent (all in one batch), PRED_FRAMES ahead, compared with the factual rollout (labels.present_removal,
+the datasets' rule).
 """
 from __future__ import annotations
 
@@ -12,10 +13,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..constants import OBS_FRAMES, PRED_FRAMES
 from . import scenarios
 from .engine import NEVER, Crowd, rollout
-from .labels import categorise
-from .params import OBS_FRAMES, PRED_FRAMES, SimParams
+from .labels import categorise, present_removal
+from .params import SimParams
 
 ARRIVED = 0.6          # m from the goal: the walker is done
 WORLD_LIMIT = 30.0     # m from the origin: a walker this far out is replaced too
@@ -27,7 +29,7 @@ class GroundTruth:
     ids: np.ndarray        # (n,) uint32
     positions: np.ndarray  # (n, 2) at the present
     effects: np.ndarray    # (n, n) [i, j] effect of removing j on i, NaN diagonal
-    category: np.ndarray   # (n, n) uint8 (sim/params.py codes)
+    category: np.ndarray   # (n, n) uint8 (constants.py codes)
 
 
 class LiveCrowd:
@@ -36,7 +38,7 @@ class LiveCrowd:
         """``warmup``: seconds simulated before the crowd is handed out. The scenario's layout starts every
         walker at once, a transient unlike the steady crowd that arrivals keep up later (on the open area
         the shipped model's ADE is 0.58 m against constant velocity's 0.53 m over the first 30 s, and
-        0.44 against 0.51 m over the 250 s after: docs/tools/live_effects.py --ade)."""
+        0.44 against 0.51 m over the 250 s after: docs/notebook/probes/live_effects.py --ade)."""
         if scenario not in scenarios.SAMPLERS:
             raise ValueError(f"unknown scenario {scenario!r}; choose one of {', '.join(scenarios.SCENARIOS)}")
         self.scenario, self.p = scenario, p
@@ -53,7 +55,7 @@ class LiveCrowd:
         self.time = 0.0
         # Neighbour sets of the last observed window (one per tick), for the direct/indirect rule.
         ticks_per_frame = max(1, int(round(p.frame_dt / self.tick)))
-        self.recent_neighbours = deque(maxlen=OBS_FRAMES * ticks_per_frame)
+        self.recent_neighbours: deque[np.ndarray] = deque(maxlen=OBS_FRAMES * ticks_per_frame)
         self.replaced = 0
         for _ in range(int(round(warmup / self.tick))):
             self.step()
@@ -86,7 +88,7 @@ class LiveCrowd:
         done = self.present & (c.leader[0] < 0) & ((dist < ARRIVED) | (np.linalg.norm(c.pos[0], axis=-1) > WORLD_LIMIT))
         for slot in np.flatnonzero(done):
             c.remove(np.array([slot]))
-            self._spawn(slot)
+            self._spawn(int(slot))
 
     def _spawn(self, slot: int) -> None:
         c = self.crowd
@@ -112,7 +114,7 @@ class LiveCrowd:
         self.ids[slot] = self._new_id()
         self.replaced += 1
 
-    def snapshot(self) -> "Snapshot":
+    def snapshot(self) -> Snapshot:
         """A copy of the present state, for labelling while the crowd goes on."""
         direct = np.zeros(self.present.shape * 2, bool)
         for past in self.recent_neighbours:
@@ -131,15 +133,11 @@ class Snapshot:
     p: SimParams
 
     def ground_truth(self) -> GroundTruth:
-        """True effects of removing each present agent now, on every other, over the next 12 frames."""
+        """True effects of removing each present agent now, on every other, over the next PRED_FRAMES."""
         slots = np.flatnonzero(self.crowd.present[0])
-        n = len(slots)
-        variants = self.crowd.take(np.zeros(n + 1, np.int64))
-        variants.remove(np.concatenate([[-1], slots]))
-        traj, nbrs = rollout(variants, PRED_FRAMES, self.p)
-        gap = np.linalg.norm(traj[1:, slots] - traj[:1, slots], axis=-1).mean(-1)   # [j, i]
-        effects = gap.T.copy()
-        np.fill_diagonal(effects, np.nan)
-        direct = (nbrs[0].any(axis=1) | self.seen_recently)[np.ix_(slots, slots)]
+        _, nbrs, _, effects = present_removal(self.crowd.copy(), PRED_FRAMES, self.p)
+        among = np.ix_(slots, slots)
+        effects = effects[0][among]
+        direct = (nbrs[0].any(axis=1) | self.seen_recently)[among]
         return GroundTruth(self.ids[slots].copy(), self.crowd.pos[0, slots].copy(), effects,
                            categorise(effects, direct))

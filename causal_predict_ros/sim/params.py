@@ -1,13 +1,30 @@
-"""Simulation constants of the paper's ORCA crowd (REFERENCE.md, "Reference simulator")."""
+"""Simulation constants of the paper's ORCA crowd (docs/reference.md, "The simulator")."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+# The shared numbers live in constants.py; re-exported because the tests import them from here.
+from ..constants import (  # noqa: F401
+    AMBIGUOUS,
+    CAUSAL_MIN,
+    DIRECT_CAUSAL,
+    FRAME_DT,
+    INDIRECT_CAUSAL,
+    N_FRAMES,
+    NO_LABEL,
+    NON_CAUSAL,
+    NON_CAUSAL_MAX,
+    OBS_FRAMES,
+    PRED_FRAMES,
+)
+
+ORCA_DT = 0.02   # s, one ORCA step (50 Hz)
+
 
 @dataclass(frozen=True)
 class SimParams:
-    dt: float = 0.02                 # s, one ORCA step (50 Hz)
-    steps_per_frame: int = 20        # one sampled frame every 0.4 s
+    dt: float = ORCA_DT
+    steps_per_frame: int = round(FRAME_DT / ORCA_DT)   # ORCA steps per sampled frame
     neighbor_dist: float = 5.0       # m
     max_neighbors: int = 10
     time_horizon: float = 2.0        # s
@@ -22,14 +39,3 @@ class SimParams:
     @property
     def frame_dt(self) -> float:
         return self.dt * self.steps_per_frame
-
-
-OBS_FRAMES = 8      # observed frames (1..8)
-PRED_FRAMES = 12    # predicted frames (9..20)
-N_FRAMES = OBS_FRAMES + PRED_FRAMES
-
-# Category codes shared by datasets, topics and metrics (SPEC.md: /crowd/causal_effects).
-NON_CAUSAL, AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL = 0, 1, 2, 3
-NO_LABEL = 255          # the agent itself, or an empty slot
-NON_CAUSAL_MAX = 0.02   # m: effect at or below this is non-causal
-CAUSAL_MIN = 0.1        # m: effect at or above this is causal

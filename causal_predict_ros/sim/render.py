@@ -6,7 +6,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL, NON_CAUSAL, OBS_FRAMES
+from ..constants import (
+    AMBIGUOUS,
+    CAUSAL_MIN,
+    DIRECT_CAUSAL,
+    FRAME_DT,
+    INDIRECT_CAUSAL,
+    NON_CAUSAL,
+    OBS_FRAMES,
+    PRED_FRAMES,
+)
 
 CATEGORY_STYLE = {
     NON_CAUSAL: ("non-causal", "#9e9e9e"),
@@ -29,7 +38,7 @@ def draw_scene(ax, traj, present, category, effects, ego: int = 0, title: str = 
         ax.plot(*past[0], "o", color=color, ms=3, zorder=z)
         ax.annotate("", xy=future[-1], xytext=future[-2],
                     arrowprops=dict(arrowstyle="->", color=color, lw=width * 0.8), zorder=z)
-        if i != ego and np.isfinite(effects[i]) and effects[i] >= 0.1:
+        if i != ego and np.isfinite(effects[i]) and effects[i] >= CAUSAL_MIN:
             ax.text(*past[-1], f"{effects[i]:.2f}", fontsize=6, color=color, zorder=4)
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=8)
@@ -58,8 +67,8 @@ def render(data: dict, scenes, out: Path, columns: int = 3, ego: int = 0, title:
                    data["effects"][s, ego], ego, f"scene {s}: {int(data['present'][s].sum())} agents")
     handles = [Line2D([], [], color="black", lw=2.4, label="ego")]
     handles += [Line2D([], [], color=c, lw=1.4, label=name) for name, c in CATEGORY_STYLE.values()]
-    handles += [Line2D([], [], color="gray", ls="-", label="observed (3.2 s)"),
-                Line2D([], [], color="gray", ls="--", label="future (4.8 s)")]
+    handles += [Line2D([], [], color="gray", ls="-", label=f"observed ({OBS_FRAMES * FRAME_DT:.1f} s)"),
+                Line2D([], [], color="gray", ls="--", label=f"future ({PRED_FRAMES * FRAME_DT:.1f} s)")]
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
     if title:
         fig.suptitle(title, fontsize=10)

@@ -1,4 +1,4 @@
-"""Initial layouts of the three scenarios (REFERENCE.md, "Scene layouts").
+"""Initial layouts of the three scenarios (docs/reference.md, "Scene layouts").
 
 Each sampler returns one scene as slot arrays with the ego in slot 0: positions, goals, leader
 (-1 for none). Slots beyond the scene's agents are left empty by :func:`sample_batch`.
@@ -50,7 +50,7 @@ class _Builder:
         return False
 
     def add_follower(self) -> bool:
-        walkers = [k for k, l in enumerate(self.leader) if l < 0]
+        walkers = [k for k, lead in enumerate(self.leader) if lead < 0]
         lead = int(self.rng.choice(walkers))
         heading = self.goal[lead] - self.pos[lead]
         heading = heading / max(np.hypot(*heading), 1e-9)

@@ -1,14 +1,12 @@
-"""Reading and checking the scene files of ``causal-predict sim run`` (keys in SPEC.md)."""
+"""Reading and checking the scene files of ``causal-predict sim run`` (keys in docs/interfaces.md, "sim run")."""
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
-
-class SceneFileError(ValueError):
-    """A scene file that cannot be simulated; the message says why, in one line."""
+from ..errors import SceneFileError
+from ..files import read_npz
 
 
 def load_scenes(path: Path) -> dict:
@@ -16,16 +14,7 @@ def load_scenes(path: Path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise SceneFileError(f"{path}: no such file")
-    try:
-        z = np.load(path, allow_pickle=False)
-        if not isinstance(z, np.lib.npyio.NpzFile):
-            raise SceneFileError(f"{path}: not an .npz archive (a single array?)")
-        with z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        if isinstance(e, SceneFileError):
-            raise
-        raise SceneFileError(f"{path}: not a readable .npz archive ({e})") from None
+    arrays = read_npz(path, SceneFileError)
     missing = [k for k in ("positions", "velocities", "goals", "present") if k not in arrays]
     if missing:
         raise SceneFileError(f"{path}: missing key(s) {', '.join(missing)}")

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import FRAME_DT
 from .params import SimParams
 
 
-def neighbour_sets(traj: np.ndarray, p: SimParams = SimParams(), frame_dt: float = 0.4) -> np.ndarray:
+def neighbour_sets(traj: np.ndarray, p: SimParams = SimParams(), frame_dt: float = FRAME_DT) -> np.ndarray:
     """(N, T, N) bool: j in i's neighbour set at frame t. traj (N, T, 2), NaN where not observed."""
     N, T, _ = traj.shape
     valid = np.isfinite(traj).all(-1)

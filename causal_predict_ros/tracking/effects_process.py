@@ -11,11 +11,8 @@ import multiprocessing
 import os
 import signal
 
+from ..errors import EffectsProcessError
 from ..model.predictor import Prediction
-
-
-class EffectsProcessError(RuntimeError):
-    """The effects process failed to start or died."""
 
 
 def _serve(model: str, threads: int, niceness: int, conn) -> None:
@@ -50,6 +47,7 @@ class EffectsProcess:
         """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves."""
         self._args = (str(model), threads, niceness)
         self.restarts = 0
+        self._stopped = False
         self._start()
 
     def _start(self) -> None:
@@ -73,6 +71,8 @@ class EffectsProcess:
     def predict(self, history, effects: bool = True) -> Prediction:
         if not effects:
             raise ValueError("EffectsProcess only computes effects; use the Predictor for forecasts")
+        if self._stopped:
+            raise EffectsProcessError("effects process stopped")
         if not self._proc.is_alive():
             self.close()
             self._start()
@@ -85,6 +85,13 @@ class EffectsProcess:
         if isinstance(reply, str):
             raise EffectsProcessError(reply)
         return Prediction(*reply)
+
+    def stop(self) -> None:
+        """End the child now, mid-pass if need be (shutdown): a thread waiting in :meth:`predict` gets
+        EffectsProcessError at once, and no later call starts a new child."""
+        self._stopped = True
+        if self._proc.is_alive():
+            self._proc.terminate()
 
     def close(self, timeout: float = 5.0) -> None:
         """Close the pipe, so the child returns; kill it if it has not within ``timeout`` seconds (at

@@ -5,10 +5,14 @@ The predictor node feeds every accepted tracks frame to :meth:`TrackHistory.upda
 - positions are interpolated linearly between samples no more than ``max_gap`` apart; grid points
   inside a longer gap, or before a track's first sample, are NaN (the model handles partial histories);
 - a track missing for longer than ``forget_after`` is forgotten, so an id that comes back later (or is
-  reused by the tracker for someone else) starts a fresh history;
-- a stamp older than the newest by more than ``reset_jump`` means time jumped backwards (a bag
-  looping, a simulator restarting): everything is reset. A smaller step back is an out-of-order frame,
-  which :meth:`update` refuses (FrameError).
+  reused by the tracker for someone else) starts a fresh history; at most ``max_tracks`` tracks are
+  kept (the least recently seen go first), so a stream of fresh ids cannot grow memory without bound;
+- a frame not after the newest is out of order and refused (:class:`StaleFrame`), histories untouched.
+  Time really jumping back (a bag looping, a simulator restarting) looks the same at its first frame,
+  so it is told apart by what follows: ``confirm_jump`` consecutive frames that continue an older
+  timeline (each after the last by at most ``max_gap``, all older than the newest by more than
+  ``reset_jump``) reset every history and are replayed into the fresh one. A single stray old frame,
+  or old frames between current ones, never reset anything.
 """
 from __future__ import annotations
 
@@ -16,23 +20,28 @@ from collections import deque
 
 import numpy as np
 
-from ..model.autobots import OBS
+from ..constants import FRAME_DT as GRID
+from ..constants import OBS_FRAMES as OBS
+from ..errors import FrameError
 
-GRID = 0.4  # s between the model's observed steps
-
-
-class FrameError(ValueError):
-    """A tracks frame that cannot be used (the node counts it as rejected)."""
+MAX_COORDINATE = 1e4   # m: a default bound on |x| and |y|; beyond it a number is not a position
 
 
-def check_frame(ids, positions) -> tuple[np.ndarray, np.ndarray]:
-    """ids (n,) and positions (n, 2) as arrays; FrameError for NaN/inf, duplicate ids or bad shapes."""
+class StaleFrame(FrameError):
+    """A frame not after the newest one: dropped, the histories untouched."""
+
+
+def check_frame(ids, positions, max_coordinate: float = MAX_COORDINATE) -> tuple[np.ndarray, np.ndarray]:
+    """ids (n,) and positions (n, 2) as arrays; FrameError for NaN/inf, coordinates beyond
+    ``max_coordinate`` metres, duplicate ids or bad shapes."""
     ids = np.asarray(ids).reshape(-1)
     positions = np.asarray(positions, dtype=np.float64)
     if positions.shape != (len(ids), 2):
         raise FrameError(f"positions must be ({len(ids)}, 2), got {positions.shape}")
     if not np.isfinite(positions).all():
         raise FrameError("non-finite position")
+    if len(positions) and np.abs(positions).max() > max_coordinate:
+        raise FrameError(f"coordinate {np.abs(positions).max():.3g} m beyond the bound of {max_coordinate:g} m")
     if len(np.unique(ids)) != len(ids):
         raise FrameError("duplicate ids in one frame")
     return ids.astype(np.int64), positions
@@ -40,12 +49,15 @@ def check_frame(ids, positions) -> tuple[np.ndarray, np.ndarray]:
 
 class TrackHistory:
     def __init__(self, max_gap: float = 1.0, forget_after: float = 2.0, reset_jump: float = 1.0,
-                 keep: float = OBS * GRID + 1.0):
+                 keep: float = OBS * GRID + 1.0, confirm_jump: int = 3, max_tracks: int = 2000,
+                 max_coordinate: float = MAX_COORDINATE):
         self.max_gap, self.forget_after, self.reset_jump, self.keep = max_gap, forget_after, reset_jump, keep
+        self.confirm_jump, self.max_tracks, self.max_coordinate = confirm_jump, max_tracks, max_coordinate
         self.tracks: dict[int, deque] = {}
         self.last_seen: dict[int, float] = {}
         self.newest: float | None = None
         self.newest_ids = np.zeros(0, np.int64)
+        self.jump: list[tuple[float, np.ndarray, np.ndarray]] = []   # frames of an older timeline, unconfirmed
         self.resets = 0
 
     def reset(self) -> None:
@@ -53,16 +65,34 @@ class TrackHistory:
         self.last_seen.clear()
         self.newest = None
         self.newest_ids = np.zeros(0, np.int64)
+        self.jump = []
 
     def update(self, stamp: float, ids, positions) -> None:
-        """Add one frame (the agents seen at ``stamp``, seconds). Raises FrameError, changing nothing."""
-        ids, positions = check_frame(ids, positions)
+        """Add one frame (the agents seen at ``stamp``, seconds). Raises FrameError (StaleFrame for one
+        out of order), changing nothing but the record of a possible jump back in time."""
+        ids, positions = check_frame(ids, positions, self.max_coordinate)
+        stamp = float(stamp)
         if self.newest is not None and stamp <= self.newest:
-            if stamp < self.newest - self.reset_jump:
-                self.reset()
-                self.resets += 1
-            else:
-                raise FrameError(f"stamp {stamp:.3f} s is not after the previous frame's {self.newest:.3f} s")
+            if stamp >= self.newest - self.reset_jump or not self._jumped_back(stamp, ids, positions):
+                raise StaleFrame(f"stamp {stamp:.3f} s is not after the newest frame's {self.newest:.3f} s")
+            frames = self.jump
+            self.reset()
+            self.resets += 1
+            for frame in frames:
+                self._add(*frame)
+            return
+        self.jump = []                    # the current timeline goes on: older frames were strays
+        self._add(stamp, ids, positions)
+
+    def _jumped_back(self, stamp: float, ids, positions) -> bool:
+        """Record an old frame; True once ``confirm_jump`` of them in a row continue one older timeline."""
+        last = self.jump[-1][0] if self.jump else None
+        if last is None or not last < stamp <= last + self.max_gap:
+            self.jump = []
+        self.jump.append((stamp, ids, positions))
+        return len(self.jump) >= self.confirm_jump
+
+    def _add(self, stamp: float, ids: np.ndarray, positions: np.ndarray) -> None:
         for i, p in zip(ids.tolist(), positions):
             if i in self.last_seen and stamp - self.last_seen[i] > self.forget_after:
                 del self.tracks[i]
@@ -73,6 +103,11 @@ class TrackHistory:
             self.last_seen[i] = stamp
         for i in [i for i, t in self.last_seen.items() if stamp - t > self.forget_after]:
             del self.tracks[i], self.last_seen[i]
+        if len(self.tracks) > self.max_tracks:
+            current = set(ids.tolist())
+            by_age = sorted((t, i) for i, t in self.last_seen.items() if i not in current)
+            for _, i in by_age[:len(self.tracks) - self.max_tracks]:
+                del self.tracks[i], self.last_seen[i]
         self.newest, self.newest_ids = stamp, ids
 
     def window(self) -> tuple[np.ndarray, np.ndarray]:
@@ -82,6 +117,7 @@ class TrackHistory:
         hist = np.full((n, OBS, 2), np.nan)
         if n == 0:
             return self.newest_ids.copy(), hist
+        assert self.newest is not None          # set by the frame that set newest_ids
         grid = self.newest - GRID * np.arange(OBS - 1, -1, -1)
         for row, i in enumerate(self.newest_ids.tolist()):
             s = np.array(self.tracks[i])                      # (k, 3): t, x, y

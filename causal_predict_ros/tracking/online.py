@@ -1,10 +1,15 @@
-"""Online prediction from a stream of track frames: the path the predictor node and ``bag eval`` share.
+"""Online prediction from a stream of track frames: the predictor node's path, free of ROS.
 
 Frames go into a :class:`TrackHistory`; a window (ids, 0.4 s histories ending at the newest stamp)
 goes through :meth:`Predictor.predict`; effects on agents seen at only one step are left out (NaN,
 so no table row); each estimated effect gets a category by the simulator's rule
 (non-causal / ambiguous / causal by size; direct when the neighbour was in the agent's visibility-
 filtered neighbour set during the observed history, indirect otherwise).
+
+Work per frame is bounded whatever arrives (:class:`Limits`): a frame with more than ``max_agents``
+agents keeps the ones nearest its centre (the robot when there is one, otherwise the median of the
+frame's positions, which a few far-off outliers cannot move), and the removal pass, whose cost grows
+with the square of the crowd, runs on at most ``max_effect_agents`` of them, nearest the same centre.
 """
 from __future__ import annotations
 
@@ -12,16 +17,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constants import PRED_FRAMES
 from ..sim.labels import categorise
 from ..sim.visibility import neighbour_sets
-from .history import TrackHistory
+from .history import MAX_COORDINATE, Associator, TrackHistory, check_frame
 
 ROBOT_ID = 0xFFFFFFFF   # the robot's reserved agent id (odometry input)
 # Effects on an agent seen at fewer grid steps are not reported: with one position and no velocity its
 # forecast is a guess from the neighbours alone, and removing one moves the guess by metres where the
 # simulator's true effect is zero (on the live crowd, 87 of the 105 pairs estimated above 0.5 m with a
-# true effect below 0.02 m had a one-step agent: docs/tools/live_effects.py).
+# true effect below 0.02 m had a one-step agent: docs/notebook/probes/live_effects.py).
 MIN_STEPS_FOR_EFFECTS = 2
+
+
+@dataclass(frozen=True)
+class Limits:
+    max_agents: int = 100          # agents kept from one frame
+    max_effect_agents: int = 40    # agents the removal pass runs on
+    max_coordinate: float = MAX_COORDINATE   # m: |x| or |y| beyond this rejects the frame
 
 
 @dataclass
@@ -29,6 +42,20 @@ class Window:
     stamp: float
     ids: np.ndarray        # (n,)
     history: np.ndarray    # (n, 8, 2), NaN where not observed
+    centre: np.ndarray     # (2,) the point agents are kept nearest to
+    cut: bool = False      # the frame had more than max_agents agents
+
+
+def nearest(positions: np.ndarray, centre: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the ``k`` rows of ``positions`` nearest ``centre``, in their original order."""
+    if len(positions) <= k:
+        return np.arange(len(positions))
+    d = np.linalg.norm(positions - centre, axis=-1)
+    return np.sort(np.argpartition(d, k - 1)[:k])
+
+
+def frame_centre(positions: np.ndarray) -> np.ndarray:
+    return np.median(positions, axis=0) if len(positions) else np.zeros(2)
 
 
 @dataclass
@@ -43,18 +70,34 @@ class FrameResult:
 
 class OnlinePredictor:
     def __init__(self, predictor, effects: bool = True, history: TrackHistory | None = None,
-                 effects_predictor=None):
+                 effects_predictor=None, limits: Limits = Limits()):
         """``effects_predictor``: what computes the effects (default: ``predictor``; the node passes an
         EffectsProcess), anything with ``predict(history, effects=True)``."""
-        self.predictor, self.effects = predictor, effects
+        self.predictor, self.effects, self.limits = predictor, effects, limits
         self.effects_predictor = effects_predictor or predictor
-        self.history = history or TrackHistory()
+        self.associator = Associator()
+        self.history = history or TrackHistory(max_coordinate=limits.max_coordinate,
+                                               max_tracks=10 * limits.max_agents)
 
-    def add(self, stamp: float, ids, positions) -> Window:
-        """Add a frame (raises FrameError, changing nothing) and return the window ending at it."""
+    def add(self, stamp: float, ids, positions, robot=None) -> Window:
+        """Add a frame (raises FrameError, changing nothing) and return the window ending at it.
+
+        ``ids`` None: anonymous detections, given ids by nearest-neighbour association. ``robot``
+        (x, y): the robot joins the frame as agent ROBOT_ID and is the centre a large frame is cut around."""
+        anonymous = ids is None
+        positions = np.asarray(positions, np.float64)
+        ids, positions = check_frame(np.arange(len(positions)) if anonymous else ids, positions,
+                                     self.limits.max_coordinate)
+        centre = frame_centre(positions) if robot is None else np.asarray(robot, np.float64).reshape(2)
+        keep = nearest(positions, centre, self.limits.max_agents)
+        cut = len(keep) < len(positions)
+        positions = positions[keep]
+        ids = self.associator.assign(stamp, positions) if anonymous else ids[keep]
+        if robot is not None:
+            ids, positions = np.append(ids, ROBOT_ID), np.vstack([positions, centre])
         self.history.update(stamp, ids, positions)
         ids, hist = self.history.window()
-        return Window(stamp, ids, hist)
+        return Window(stamp, ids, hist, centre, cut)
 
     def forecast(self, window: Window) -> FrameResult:
         """Forecasts only (one forward pass): what a planner needs first."""
@@ -65,9 +108,12 @@ class OnlinePredictor:
         """Forecasts and, when this predictor estimates them, every neighbour's effect and its category."""
         if not self.effects:
             return self.forecast(window)
-        out = self.effects_predictor.predict(window.history, effects=True)
-        effects = out.effects
+        n = len(window.ids)
+        rows = nearest(window.history[:, -1], window.centre, self.limits.max_effect_agents)
+        out = self.effects_predictor.predict(window.history[rows], effects=True)
+        forecasts, effects = np.full((n, PRED_FRAMES, 2), np.nan), np.full((n, n), np.nan)
+        forecasts[rows], effects[np.ix_(rows, rows)] = out.forecasts, out.effects
         effects[np.isfinite(window.history).all(-1).sum(-1) < MIN_STEPS_FOR_EFFECTS] = np.nan
-        direct = neighbour_sets(window.history).any(axis=1)
-        return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, effects,
+        direct = np.any(neighbour_sets(window.history), axis=1)
+        return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), forecasts, effects,
                            categorise(effects, direct))

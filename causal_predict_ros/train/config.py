@@ -5,13 +5,10 @@ import json
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
+from ..errors import ConfigError
 from ..model.autobots import ModelConfig
 
 METHODS = ("baseline", "augment", "contrastive", "ranking", "counterfactual")
-
-
-class ConfigError(ValueError):
-    """A configuration file that is missing, unreadable or holds a bad value."""
 
 
 @dataclass
@@ -83,9 +80,9 @@ def from_dict(d: dict, source: str = "config") -> TrainConfig:
     d = dict(d)
     try:
         model = ModelConfig.from_dict(d.pop("model", {}) or {})
-        return _check(TrainConfig(model=model, **d))
-    except TypeError as e:
+    except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
+    return _check(TrainConfig(model=model, **d))
 
 
 def load(path: Path, overrides: dict | None = None) -> TrainConfig:
@@ -101,6 +98,8 @@ def load(path: Path, overrides: dict | None = None) -> TrainConfig:
             d = json.loads(text)
     except Exception as e:  # yaml and json raise their own error types
         raise ConfigError(f"{path}: cannot parse ({type(e).__name__}: {str(e).splitlines()[0]})") from None
-    d = dict(d or {})
-    d.update(overrides or {})
-    return from_dict(d, str(path))
+    if d is None:
+        d = {}
+    if not isinstance(d, dict):
+        raise ConfigError(f"{path}: expected a mapping of settings")
+    return from_dict({**d, **(overrides or {})}, str(path))

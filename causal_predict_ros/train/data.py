@@ -1,56 +1,11 @@
-"""Training and evaluation samples from the simulator's labelled datasets.
-
-A sample is one scene: every agent's observed past and future, plus, for the ego (slot 0), its
-neighbours' causal effects and the counterfactual scenes without each of them (whose past differs from
-the factual one under removal ``start`` and equals it minus the removed agent under ``present``).
-"""
+"""Training batches of a SceneSet (sim/scene_set.py): tensors, index batches, counterfactual samples."""
 from __future__ import annotations
-
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 
-from ..sim import dataset as simdata
-from ..sim.params import OBS_FRAMES
-
-EGO = 0
-
-
-@dataclass
-class SceneSet:
-    """Scenes as arrays (S scenes, N slots)."""
-    past: np.ndarray        # (S, N, 8, 2) float32, NaN where absent
-    future: np.ndarray      # (S, N, 12, 2)
-    present: np.ndarray     # (S, N) bool
-    cf: np.ndarray | None   # (S, N, N, 20, 2): [s, j] the scene without agent j
-    effects: np.ndarray | None   # (S, N, N)
-    category: np.ndarray | None  # (S, N, N)
-    removal: str | None = None
-
-    def __len__(self) -> int:
-        return len(self.present)
-
-    def take(self, idx) -> "SceneSet":
-        """The scenes at idx (labels and counterfactuals included)."""
-        pick = lambda a: None if a is None else a[idx]  # noqa: E731
-        return SceneSet(self.past[idx], self.future[idx], self.present[idx], pick(self.cf), pick(self.effects),
-                        pick(self.category), self.removal)
-
-
-def load_scenes(path: Path, with_counterfactuals: bool = True) -> SceneSet:
-    """A simulated dataset folder (or shard) as a SceneSet; raises DatasetError."""
-    data = simdata.load(path)
-    traj = data["trajectories"].astype(np.float32)
-    manifest = Path(path) / "manifest.json"
-    removal = None
-    if manifest.exists():
-        import json
-        removal = json.loads(manifest.read_text()).get("removal")
-    return SceneSet(past=traj[:, :, :OBS_FRAMES], future=traj[:, :, OBS_FRAMES:], present=data["present"],
-                    cf=data["cf_trajectories"] if with_counterfactuals else None, effects=data["effects"],
-                    category=data["category"], removal=removal)
+from ..constants import CAUSAL_MIN, EGO, NON_CAUSAL_MAX
+from ..sim.scene_set import SceneSet
 
 
 def to_tensors(past: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
@@ -76,12 +31,13 @@ def counterfactual_batch(scenes: SceneSet, idx: np.ndarray, per_scene: int, rng:
     one non-causal and one causal neighbour where the scene has them, so that a small sample still
     gives the contrastive loss its positive and its negatives.
     """
-    from ..sim.params import CAUSAL_MIN, NON_CAUSAL_MAX
-    rows, agents = [], []
+    rows: list[int] = []
+    agents: list[int] = []
     for r, s in enumerate(idx):
         others = np.flatnonzero(scenes.present[s])
         others = others[others != EGO]
         if 0 < per_scene < len(others):
+            assert scenes.effects is not None       # a training set carries its labels (load_scenes)
             eff = scenes.effects[s, EGO, others]
             first = [rng.choice(others[m]) for m in (eff <= NON_CAUSAL_MAX, eff >= CAUSAL_MIN) if m.any()]
             rest = rng.permutation(np.setdiff1d(others, first))[:per_scene - len(first)]

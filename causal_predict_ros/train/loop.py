@@ -15,14 +15,17 @@ import numpy as np
 import torch
 
 from .. import distributed
+from ..constants import EGO, NON_CAUSAL_MAX, OBS_FRAMES
+from ..errors import ConfigError, ModelLoadError
 from ..evaluation.metrics import evaluate
 from ..files import write_json
 from ..model import checkpoint
-from ..model.autobots import OBS, Forecaster
+from ..model.autobots import Forecaster, ModelConfig
 from ..model.predictor import Predictor
+from ..sim.scene_set import SceneSet, load_scenes
 from . import losses
 from .config import TrainConfig
-from .data import EGO, SceneSet, batches, counterfactual_batch, load_scenes, to_tensors
+from .data import batches, counterfactual_batch, to_tensors
 
 METRIC_FIELDS = ["epoch", "loss", "pred_loss", "reg_loss", "train_ade", "val_ade", "val_fde", "val_ace",
                  "val_ace_nc", "val_ace_dc", "val_ace_ic", "scenes_per_s", "epoch_s", "lr"]
@@ -35,8 +38,8 @@ def late_starts(shape, prob: float, rng) -> np.ndarray:
     B, N = shape
     late = rng.random((B, N)) < prob
     late[:, EGO] = False
-    first = rng.integers(1, OBS, size=(B, N))
-    return late[..., None] & (np.arange(OBS) < first[..., None])
+    first = rng.integers(1, OBS_FRAMES, size=(B, N))
+    return late[..., None] & (np.arange(OBS_FRAMES) < first[..., None])
 
 
 def _hide(past: np.ndarray, hidden: np.ndarray) -> np.ndarray:
@@ -48,7 +51,8 @@ def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden,
     rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
     if rows.size == 0:
         return memory.sum() * 0.0
-    past, valid = to_tensors(_hide(scenes.cf[idx[rows], agents, :, :OBS], hidden[rows]))
+    assert scenes.cf is not None and scenes.effects is not None     # training sets carry both (load_scenes)
+    past, valid = to_tensors(_hide(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], hidden[rows]))
     cf_memory = model.encode(past, valid, only=EGO)[0][:, 0, 0]              # (M, T, d)
     anchor = model.embedding(memory[:, 0, EGO])                               # (B, p)
     cf_emb = model.embedding(cf_memory)                                       # (M, p)
@@ -70,7 +74,8 @@ def _augment_batch(scenes: SceneSet, idx, rng):
     """Per scene, one counterfactual scene without a non-causal neighbour of the ego (if it has one)."""
     rows, agents = [], []
     for r, s in enumerate(idx):
-        nc = np.flatnonzero(scenes.present[s] & (scenes.effects[s, EGO] <= 0.02))
+        assert scenes.effects is not None       # a training set carries its labels (load_scenes)
+        nc = np.flatnonzero(scenes.present[s] & (scenes.effects[s, EGO] <= NON_CAUSAL_MAX))
         nc = nc[nc != EGO]
         if nc.size:
             rows.append(r)
@@ -102,10 +107,11 @@ class TrainingObjective(torch.nn.Module):
             else:
                 rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
             if rows.size:
+                assert scenes.cf is not None    # a training set carries its counterfactuals (load_scenes)
                 cf = scenes.cf[idx[rows], agents].astype(np.float32)               # (M, N, 20, 2)
-                cf_past, cf_valid = to_tensors(_hide(cf[:, :, :OBS], hidden[rows]))
-                cf_target = torch.from_numpy(np.isfinite(cf[:, :, 8:]).all((-1, -2)))
-                cf_future = torch.from_numpy(cf[:, :, 8:])
+                cf_past, cf_valid = to_tensors(_hide(cf[:, :, :OBS_FRAMES], hidden[rows]))
+                cf_target = torch.from_numpy(np.isfinite(cf[:, :, OBS_FRAMES:]).all((-1, -2)))
+                cf_future = torch.from_numpy(cf[:, :, OBS_FRAMES:])
                 cf_out = model(cf_past, cf_valid)
                 aug, _ = losses.prediction_loss(cf_out, cf_future, cf_target, cfg.ade_fde_weight)
                 pred = (pred + aug) / 2
@@ -143,7 +149,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     if cfg.init:
         init_model, _ = checkpoint.load(Path(cfg.init))
         if init_model.cfg != cfg.model:
-            raise ValueError(f"init checkpoint {cfg.init} has a different model config than this run")
+            raise ConfigError(f"init checkpoint {cfg.init} has a different model config than this run")
         model.load_state_dict(init_model.state_dict())
     if cfg.freeze_projection:
         model.projection.requires_grad_(False)
@@ -155,16 +161,20 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     last = out / "last.pt"
     if resume and last.exists():
         blob = checkpoint.read(last)
+        if "extra" not in blob:
+            raise ModelLoadError(f"{last}: a model file, not a training checkpoint (no optimiser state)")
+        if ModelConfig.from_dict(blob.get("config", {})) != cfg.model:
+            raise ConfigError(f"{last} was trained with another model config than this run's")
         model.load_state_dict(blob["state_dict"])
         try:
             optimiser.load_state_dict(blob["extra"]["optimiser"])
-        except ValueError:
-            raise ValueError(f"{last}: its optimiser state does not fit this run's trainable parameters "
-                             f"(was freeze_projection changed?)") from None
+        except ValueError:          # torch's signal for parameter groups that do not match
+            raise ConfigError(f"{last}: its optimiser state does not fit this run's trainable parameters "
+                              f"(was freeze_projection changed?)") from None
         start_epoch, best = int(blob["extra"]["epoch"]), dict(blob["extra"]["best"])
     elif rank == 0:
         write_json(out / "config.json", cfg.to_dict())
-    objective = TrainingObjective(model, cfg)
+    objective: torch.nn.Module = TrainingObjective(model, cfg)
     if world > 1:
         objective = torch.nn.parallel.DistributedDataParallel(objective, find_unused_parameters=True)
     log_file, log = _open_log(out / "metrics.csv", resume) if rank == 0 else (None, None)
@@ -199,6 +209,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
                    "val_ace": metrics["ace"], "val_ace_nc": metrics["ace_nc"], "val_ace_dc": metrics["ace_dc"],
                    "val_ace_ic": metrics["ace_ic"], "scenes_per_s": len(chunks) * cfg.batch_size * world / epoch_s,
                    "epoch_s": epoch_s, "lr": cfg.lr}
+            assert log is not None and log_file is not None     # rank 0 opened them
             log.writerow(row)
             log_file.flush()
             value = metrics[cfg.select_on]

@@ -1,9 +1,9 @@
-"""Prediction loss and the paper's causal regularisers (REFERENCE.md: "Model and regularisers")."""
+"""Prediction loss and the paper's causal regularisers (docs/reference.md, "The regularisers")."""
 from __future__ import annotations
 
 import torch
 
-from ..sim.params import CAUSAL_MIN, NON_CAUSAL_MAX
+from ..constants import CAUSAL_MIN, NON_CAUSAL_MAX
 
 
 def prediction_loss(out: dict, future: torch.Tensor, target_mask: torch.Tensor, ade_fde_weight: float = 100.0):

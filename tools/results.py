@@ -1,6 +1,6 @@
 """Evaluate trained runs on the test sets and write docs/results/*.json, plots and docs/results_table.md.
 
-    .venv/bin/python docs/tools/results.py --runs runs/baseline runs/ranking_s0 ... [--max-scenes 1000]
+    .venv/bin/python tools/results.py --runs runs/baseline runs/ranking_s0 ... [--max-scenes 1000]
 
 Each run folder's config.json names its method; runs of one method (different seeds) are averaged,
 with their standard deviation. Evaluations already written are reused, so the script resumes.
@@ -17,9 +17,9 @@ from causal_predict_ros.evaluation.metrics import evaluate
 from causal_predict_ros.evaluation.plots import ace_by_quantile, effect_scatter
 from causal_predict_ros.files import write_json
 from causal_predict_ros.model.predictor import Predictor
-from causal_predict_ros.train.data import load_scenes
+from causal_predict_ros.sim.scene_set import load_scenes
 
-DOCS = Path(__file__).resolve().parents[1]
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 TESTS = {"open_area": "data/open_area_test", "density": "data/density_test",
          "narrow_street": "data/narrow_street_test", "open_area_present": "data/open_area_test_present"}
 # A fixed random 500 scenes of each test set (the same for every run) keep the evaluation of 16 runs
@@ -99,7 +99,8 @@ def main() -> None:
             lines.append(f"| {method} | {t} | " + " | ".join(fmt([m.get(k) for m in ms]) for k in
                                                            ("ace", "ace_nc", "ace_dc", "ace_ic", "slope_direct",
                                                             "slope_indirect")) + " |")
-    lines += ["", "Paper, AutoBots baseline (Table 1): " + ", ".join(f"{k.upper()} {v}" for k, v in PAPER_AUTOBOTS.items())]
+    paper = ", ".join(f"{k.upper()} {v}" for k, v in PAPER_AUTOBOTS.items())
+    lines += ["", "Paper, AutoBots baseline (Table 1): " + paper]
     (DOCS / "results_table.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

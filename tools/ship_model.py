@@ -1,8 +1,8 @@
 """Copy a run's best model into models/ with a model card (data, command, metrics).
 
-    .venv/bin/python docs/tools/ship_model.py runs/ranking models/synthetic_ranking
+    .venv/bin/python tools/ship_model.py runs/ranking models/synthetic_ranking
 
-The card's metrics are read from the run's evaluations in docs/results/ (docs/tools/results.py).
+The card's metrics are read from the run's evaluations in docs/results/ (tools/results.py).
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 from causal_predict_ros.model import checkpoint
 
-DOCS = Path(__file__).resolve().parents[1]
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def main(run: Path, target: Path) -> None:
@@ -25,15 +25,16 @@ def main(run: Path, target: Path) -> None:
                                                            for k, v in evals.items()})
     checkpoint.save(target.with_suffix(".pt"), model, meta)
     rows = "\n".join(f"| {k} | {v['ade']:.3f} | {v['fde']:.3f} | " +
-                     " | ".join("-" if v.get(m) is None else f"{v[m]:.3f}" for m in ("ace", "ace_nc", "ace_dc", "ace_ic"))
+                     " | ".join("-" if v.get(m) is None else f"{v[m]:.3f}"
+                                for m in ("ace", "ace_nc", "ace_dc", "ace_ic"))
                      + " |" for k, v in evals.items())
     params = sum(p.numel() for p in model.parameters())
     init = f"`{cfg['init']}`" if cfg.get('init') else 'scratch'
     if cfg.get('init') and Path(cfg['init']).is_file():
         derived = checkpoint.read(Path(cfg['init']))['metadata']
-        if 'derived_from' in derived:   # docs/tools/drop_decoder_layers.py wrote it
+        if 'derived_from' in derived:   # tools/drop_decoder_layers.py wrote it
             init += (f": `{derived['derived_from']}` cut to {derived['decoder_layers_kept']} decoder layer(s) "
-                     f"(`docs/tools/drop_decoder_layers.py {derived['derived_from']} "
+                     f"(`tools/drop_decoder_layers.py {derived['derived_from']} "
                      f"--keep {derived['decoder_layers_kept']} --out {cfg['init']}`; that model's own command is in "
                      f"its metadata, `{derived.get('command', '?')}`)")
     card = f"""# {target.stem}
@@ -48,7 +49,7 @@ Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}, {
 - Command: `{meta.get('command', 'causal-predict train --config ... --out ' + str(run))}`
 - Config: see `config` in the checkpoint's metadata (`checkpoint.read(path)['metadata']`).
 
-Test metrics (ego of each scene; metres; `docs/tools/results.py`, `causal-predict eval`; every test set:
+Test metrics (ego of each scene; metres; `tools/results.py`, `causal-predict eval`; every test set:
 the same fixed random 500 of its 2000 scenes for every model; density and narrow street: forecasts only):
 
 | test set | ADE | FDE | ACE | ACE-NC | ACE-DC | ACE-IC |

@@ -5,7 +5,7 @@ no hidden track starts), the embedding distance d = 1 - cos(factual, counterfact
 and for every ranking pair (true effects E_i < E_j, pair_min_gap to pair_max_gap apart) whether the
 pair is in the right order (d_j > d_i) and whether the hinge max(0, d_i - d_j + margin) is zero.
 
-    .venv/bin/python docs/tools/ranking_hinge.py data/open_area_val --models runs/baseline/best.pt \\
+    .venv/bin/python docs/notebook/probes/ranking_hinge.py data/open_area_val --models runs/baseline/best.pt \\
         runs/paper_control_s0/best.pt runs/paper_ranking_s0/best.pt --out docs/results/ranking_hinge.json
 """
 from __future__ import annotations
@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from causal_predict_ros.constants import CAUSAL_MIN, EGO, NON_CAUSAL_MAX, OBS_FRAMES
 from causal_predict_ros.files import write_json
 from causal_predict_ros.model import checkpoint
-from causal_predict_ros.model.autobots import OBS
-from causal_predict_ros.sim.params import CAUSAL_MIN, NON_CAUSAL_MAX
+from causal_predict_ros.sim.scene_set import load_scenes
 from causal_predict_ros.train.config import TrainConfig
-from causal_predict_ros.train.data import EGO, counterfactual_batch, load_scenes, to_tensors
+from causal_predict_ros.train.data import counterfactual_batch, to_tensors
 from causal_predict_ros.train.losses import ranking_pairs
 
 
@@ -35,7 +35,7 @@ def distances(model, scenes, idx, batch: int = 64):
         past, valid = to_tensors(scenes.past[idx[part]].astype(np.float32))
         anchor = model.embedding(model.encode(past, valid, only=EGO)[0][:, 0, 0])
         sel = np.flatnonzero((rows >= part[0]) & (rows <= part[-1]))
-        cf = scenes.cf[idx[rows[sel]], agents[sel], :, :OBS].astype(np.float32)
+        cf = scenes.cf[idx[rows[sel]], agents[sel], :, :OBS_FRAMES].astype(np.float32)
         cf_past, cf_valid = to_tensors(cf)
         cf_emb = model.embedding(model.encode(cf_past, cf_valid, only=EGO)[0][:, 0, 0])
         d[sel] = (1.0 - (anchor[rows[sel] - part[0]] * cf_emb).sum(-1)).numpy()

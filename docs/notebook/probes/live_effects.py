@@ -10,8 +10,8 @@ what tracking/online.py's MIN_STEPS_FOR_EFFECTS rests on.
 agents with a full 3.2 s history, over the crowd's first 30 s and the 250 s after, without warm-up:
 what LiveCrowd's ``warmup`` rests on.
 
-    .venv/bin/python docs/tools/live_effects.py [--frames 1200] [--out docs/results/live_effects.json]
-    .venv/bin/python docs/tools/live_effects.py --ade [--out docs/results/live_ade.json]
+    .venv/bin/python docs/notebook/probes/live_effects.py [--frames 1200] [--out docs/results/live_effects.json]
+    .venv/bin/python docs/notebook/probes/live_effects.py --ade [--out docs/results/live_ade.json]
 """
 from __future__ import annotations
 
@@ -22,11 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from causal_predict_ros import Predictor
+from causal_predict_ros.constants import FRAME_DT, NON_CAUSAL_MAX, PRED_FRAMES
 from causal_predict_ros.sim.live import LiveCrowd
-from causal_predict_ros.sim.params import NON_CAUSAL_MAX, PRED_FRAMES
 from causal_predict_ros.tracking.online import MIN_STEPS_FOR_EFFECTS, OnlinePredictor
-
-STEP = 0.4   # s: the forecast grid
 
 
 def pairs(model: str, frames: int, seed: int) -> np.ndarray:
@@ -57,9 +55,9 @@ def pairs(model: str, frames: int, seed: int) -> np.ndarray:
 def ade_by_period(model: str, seed: int, periods=((0.0, 30.0), (30.0, 280.0))) -> list[dict]:
     """Model and constant-velocity ADE per period of the crowd's time, full histories only."""
     predictor = Predictor.load(model, threads=2)
-    live, online = LiveCrowd("open_area", seed, tick=STEP), OnlinePredictor(predictor)
+    live, online = LiveCrowd("open_area", seed, tick=FRAME_DT), OnlinePredictor(predictor)
     frames = []
-    while live.time < periods[-1][1] + PRED_FRAMES * STEP:
+    while live.time < periods[-1][1] + PRED_FRAMES * FRAME_DT:
         live.step()
         ids, pos, _ = live.tracks()
         frames.append((live.time, dict(zip(ids.tolist(), pos)), online.add(live.time, ids, pos)))
@@ -115,7 +113,8 @@ def main() -> None:
     result = {"model": args.model, "frames": args.frames, "seed": args.seed, "pairs": int(len(est)),
               "ace_all": float(error.mean()), "ace_kept": float(error[kept].mean()),
               "min_steps_for_effects": MIN_STEPS_FOR_EFFECTS,
-              "spurious_pairs": int(spurious.sum()), "spurious_with_one_step_agent": int((spurious & (steps == 1)).sum()),
+              "spurious_pairs": int(spurious.sum()),
+              "spurious_with_one_step_agent": int((spurious & (steps == 1)).sum()),
               "by_observed_steps": by_steps}
     print(json.dumps({k: v for k, v in result.items() if k != "by_observed_steps"}))
     args.out.parent.mkdir(parents=True, exist_ok=True)

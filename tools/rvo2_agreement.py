@@ -4,7 +4,7 @@ For each open-area scene: the largest distance between our and RVO2's positions 
 (8 s), and the scene's own sensitivity: how far our run moves under nudges of the size of RVO2's
 float32 round-off (10 um on start positions, 0.1 mm on goals), worst of 32 nudges.
 
-    .venv/bin/python docs/tools/rvo2_agreement.py --scenes 200
+    .venv/bin/python tools/rvo2_agreement.py --scenes 200
 """
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ def main() -> None:
               "stable_scenes": int(stable.sum()),
               "deviation_m_stable": q(dev[stable]), "share_under_1cm_stable": float((dev[stable] < 0.01).mean()),
               "chaotic_scenes_self_sensitivity_m": q(chaos[~stable]) if (~stable).any() else None}
-    out = Path(__file__).resolve().parents[1]
+    out = Path(__file__).resolve().parents[1] / "docs"
     (out / "rvo2_agreement.json").write_text(json.dumps(result, indent=2) + "\n")
     fmt = lambda d: " / ".join(f"{d[k] * 100:.3f}" for k in ("p50", "p90", "p99", "max"))  # noqa: E731
     md = f"""# Agreement with C++ RVO2
@@ -53,7 +53,7 @@ def main() -> None:
 Our engine (visibility off) against the C++ RVO2 library (PyPI `pyrvo`, float32), on {args.scenes}
 open-area scenes (seed {args.seed}) with identical float32-representable starts, over 20 frames (8 s).
 Deviation: the largest distance between the two engines' positions of any agent at any frame.
-Made by `.venv/bin/python docs/tools/rvo2_agreement.py --scenes {args.scenes}`.
+Made by `.venv/bin/python tools/rvo2_agreement.py --scenes {args.scenes}`.
 
 | scenes | deviation p50 / p90 / p99 / max (cm) | under 1 cm |
 |---|---|---|

@@ -1,6 +1,6 @@
 """docs/dataset_stats.md: per-scene category statistics of our datasets beside the paper's table.
 
-    .venv/bin/python docs/tools/dataset_table.py data/open_area_train data/open_area_test \
+    .venv/bin/python tools/dataset_table.py data/open_area_train data/open_area_test \
         data/density_test data/narrow_street_test
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ def main(folders):
     lines = ["# Dataset statistics: ours beside the paper's", "",
              "Means per scene over the ego's neighbours (ego excluded from the four categories; total "
              "agents includes the ego). The paper gives no ambiguous column: there it is total - 1 - the "
-             "other three. Made by `docs/tools/dataset_table.py` from each dataset's `stats.json`.", "",
+             "other three. Made by `tools/dataset_table.py` from each dataset's `stats.json`.", "",
              "| set | scenes | non-causal | direct causal | indirect causal | ambiguous | total agents |",
              "|---|---|---|---|---|---|---|"]
     for folder in map(Path, folders):
@@ -42,7 +42,7 @@ def main(folders):
     lines += ["", "Acceptance rates of the filters (smooth ego, ego deviating from its past's line by 0.5 m): " +
               ", ".join(f"`{Path(f).name}` {json.loads((Path(f) / 'stats.json').read_text())['acceptance_rate']:.2f}"
                         for f in folders), ""]
-    out = Path(__file__).resolve().parents[1] / "dataset_stats.md"
+    out = Path(__file__).resolve().parents[1] / "docs" / "dataset_stats.md"
     out.write_text("\n".join(lines))
     print(out.read_text())
 

@@ -2,7 +2,8 @@
 true effects on the ego lie pair_min_gap to pair_max_gap apart, for several counterfactuals per scene
 (0: all of them, the authors' protocol), with the training sampler itself.
 
-    .venv/bin/python docs/tools/ranking_pairs.py data/open_area_train --scenes 4000 --out docs/results/ranking_pairs.json
+    .venv/bin/python docs/notebook/probes/ranking_pairs.py data/open_area_train --scenes 4000 \
+        --out docs/results/ranking_pairs.json
 """
 from __future__ import annotations
 
@@ -12,9 +13,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from causal_predict_ros.constants import EGO
 from causal_predict_ros.files import write_json
+from causal_predict_ros.sim.scene_set import load_scenes
 from causal_predict_ros.train.config import TrainConfig
-from causal_predict_ros.train.data import EGO, counterfactual_batch, load_scenes
+from causal_predict_ros.train.data import counterfactual_batch
 from causal_predict_ros.train.losses import ranking_pairs
 
 
@@ -40,7 +43,8 @@ def main() -> None:
                      "scenes_with_a_pair": round(float((pairs > 0).mean()), 3),
                      "pairs_per_scene": round(float(pairs.mean()), 2)})
         print(rows[-1])
-    write_json(args.out, {"data": str(args.data), "scenes": len(idx), "pair_gap_m": [cfg.pair_min_gap, cfg.pair_max_gap],
+    write_json(args.out, {"data": str(args.data), "scenes": len(idx),
+                          "pair_gap_m": [cfg.pair_min_gap, cfg.pair_max_gap],
                           "results": rows})
 
 

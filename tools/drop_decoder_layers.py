@@ -1,7 +1,7 @@
 """A trained model with only its first K decoder layers, as a starting point for fine-tuning a lighter
 forecaster (the encoder, the learned queries and the output head keep their trained weights).
 
-    .venv/bin/python docs/tools/drop_decoder_layers.py runs/baseline/best.pt --keep 1 --out runs/baseline_dec1_init.pt
+    .venv/bin/python tools/drop_decoder_layers.py runs/baseline/best.pt --keep 1 --out runs/baseline_dec1_init.pt
 
 Then train with ``init:`` the written file and ``decoder_layers: K`` under ``model:`` (the configs must
 match; configs/baseline_dec1.yaml does this).
@@ -13,6 +13,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from causal_predict_ros.errors import ModelLoadError
 from causal_predict_ros.model import checkpoint
 from causal_predict_ros.model.autobots import Forecaster
 
@@ -25,7 +26,7 @@ def main() -> int:
     args = ap.parse_args()
     try:
         model, metadata = checkpoint.load(args.model)
-    except checkpoint.ModelLoadError as e:
+    except ModelLoadError as e:
         print(f"drop_decoder_layers: {e}", file=sys.stderr)
         return 2
     if not 1 <= args.keep < model.cfg.decoder_layers:

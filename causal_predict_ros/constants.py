@@ -1,0 +1,20 @@
+"""The numbers every part of the project shares: the time grid, the horizon and the label rule.
+
+Torch-free and import-free, so the simulator, the model, the nodes and the tools all import it and
+none of them defines these again (docs/reference.md gives their sources).
+"""
+from __future__ import annotations
+
+FRAME_DT = 0.4          # s between sampled frames: the model's observed and predicted steps
+OBS_FRAMES = 8          # observed frames (1..8)
+PRED_FRAMES = 12        # predicted frames (9..20)
+N_FRAMES = OBS_FRAMES + PRED_FRAMES
+
+# The causal label rule: effect sizes (m, mean over the predicted frames) and category codes, shared by
+# datasets, the /crowd/causal_effects topics and the metrics.
+NON_CAUSAL_MAX = 0.02   # an effect at or below this is non-causal
+CAUSAL_MIN = 0.1        # an effect at or above this is causal (direct or indirect)
+NON_CAUSAL, AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL = 0, 1, 2, 3
+NO_LABEL = 255          # the agent itself, or an empty slot
+
+EGO = 0                 # the agent slot that datasets are filtered for and that training and metrics score

@@ -1,0 +1,56 @@
+"""A labelled dataset as forecasting samples: every scene's observed past and future, and the labels.
+
+The data type that training and evaluation share; it lives with the datasets, below both, so that
+neither imports the other for it. For the ego (slot 0) it carries the neighbours' causal effects and
+the counterfactual scenes without each of them (whose past differs from the factual one under removal
+``start`` and equals it minus the removed agent under ``present``).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..constants import OBS_FRAMES
+from ..errors import DatasetError
+from . import dataset
+
+
+@dataclass
+class SceneSet:
+    """Scenes as arrays (S scenes, N slots)."""
+    past: np.ndarray        # (S, N, 8, 2) float32, NaN where absent
+    future: np.ndarray      # (S, N, 12, 2)
+    present: np.ndarray     # (S, N) bool
+    cf: np.ndarray | None   # (S, N, N, 20, 2): [s, j] the scene without agent j
+    effects: np.ndarray | None   # (S, N, N)
+    category: np.ndarray | None  # (S, N, N)
+    removal: str | None = None
+
+    def __len__(self) -> int:
+        return len(self.present)
+
+    def take(self, idx) -> SceneSet:
+        """The scenes at idx (labels and counterfactuals included)."""
+        pick = lambda a: None if a is None else a[idx]  # noqa: E731
+        return SceneSet(self.past[idx], self.future[idx], self.present[idx], pick(self.cf), pick(self.effects),
+                        pick(self.category), self.removal)
+
+
+def load_scenes(path: Path, with_counterfactuals: bool = True) -> SceneSet:
+    """A simulated dataset folder (or shard) as a SceneSet; raises DatasetError."""
+    data = dataset.load(path)
+    traj = data["trajectories"].astype(np.float32)
+    manifest = Path(path) / "manifest.json"
+    removal = None
+    if manifest.exists():
+        try:
+            meta = json.loads(manifest.read_text())
+        except json.JSONDecodeError as e:
+            raise DatasetError(f"{manifest} is not valid JSON ({e})") from None
+        removal = meta.get("removal") if isinstance(meta, dict) else None
+    return SceneSet(past=traj[:, :, :OBS_FRAMES], future=traj[:, :, OBS_FRAMES:], present=data["present"],
+                    cf=data["cf_trajectories"] if with_counterfactuals else None, effects=data["effects"],
+                    category=data["category"], removal=removal)

@@ -1,0 +1,251 @@
+"""predictor_node as a robot stack meets it, over Fast DDS on loopback: a hostile stream between the frames
+of a valid crowd, SIGINT in the middle of a removal pass, a namespace and remaps, a best-effort tracker."""
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import PointCloud2, PointField
+from std_msgs.msg import Header
+
+from causal_predict_ros.io import crowd, table
+from causal_predict_ros.nodes.common import to_sec, to_time
+from ros_probe import ENV, NodeProcess, Probe
+
+CROWD_IDS = np.arange(1, 13)
+RSS_LIMIT_MB = 1500          # predictor and effects process together, over the whole hostile stream
+
+
+@pytest.fixture(scope="module")
+def probe():
+    rclpy.init()
+    p = Probe()
+    yield p
+    p.close()
+    rclpy.try_shutdown()
+
+
+def _diagnostic(probe, topic="/diagnostics"):
+    for msg in reversed(probe.messages(topic)):
+        for status in msg.status:
+            if status.name == "predictor_node":
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
+def _cloud(stamp, ids, pos, frame_id="map"):
+    cols = crowd.tracks_columns(ids, pos, np.zeros((len(ids), 2)))
+    return table.to_message(table.pack(table.TRACKS, cols), PointCloud2, PointField,
+                            Header(stamp=to_time(stamp), frame_id=frame_id))
+
+
+def _crowd_at(t):
+    """Twelve people walking in two lanes, crossing paths near the middle."""
+    k = CROWD_IDS - 1
+    x = np.where(k % 2 == 0, -6.0 + 0.8 * (t % 15.0), 6.0 - 0.8 * (t % 15.0)) + 0.1 * k
+    y = 0.6 * (k // 2) - 1.5
+    return CROWD_IDS, np.stack([x, y], -1)
+
+
+class Hostile:
+    """Frames a robot stack may see between valid ones, each kind in turn."""
+
+    def __init__(self, seed=0):
+        self.rng = np.random.default_rng(seed)
+        self.kinds = [self.random_bytes, self.random_fields, self.bad_numbers, self.huge_crowd, self.old_stamp,
+                      self.bad_layout, self.odd_frame_id]
+
+    def __call__(self, k, t):
+        return self.kinds[k % len(self.kinds)](t)
+
+    def random_bytes(self, t):
+        m = _cloud(t, *_crowd_at(t))
+        m.data = self.rng.bytes(len(m.data))       # garbage ids and coordinates in a valid layout
+        return m
+
+    def random_fields(self, t):
+        m = _cloud(t, *_crowd_at(t))
+        m.fields = [PointField(name=str(self.rng.choice(["x", "y", "id", "q"])), offset=int(self.rng.integers(0, 40)),
+                               datatype=int(self.rng.integers(1, 9)), count=1) for _ in range(self.rng.integers(0, 6))]
+        return m
+
+    def bad_numbers(self, t):
+        ids, pos = _crowd_at(t)
+        pos[self.rng.integers(len(pos)), self.rng.integers(2)] = self.rng.choice([np.nan, np.inf, -np.inf, 1e30])
+        return _cloud(t, ids, pos)
+
+    def huge_crowd(self, t):
+        ids = 1000 + self.rng.choice(2**31 - 1000, 5000, replace=False)
+        return _cloud(t, ids, self.rng.uniform(-50, 50, (5000, 2)))
+
+    def old_stamp(self, t):
+        old = t - self.rng.uniform(1.5, 1000.0)
+        return _cloud(old, *_crowd_at(old))
+
+    def bad_layout(self, t):
+        m = _cloud(t, *_crowd_at(t))
+        if self.rng.random() < 0.5:
+            m.width = int(m.width * self.rng.integers(2, 1000))
+        else:
+            m.point_step = int(self.rng.integers(1, 200))
+        return m
+
+    def odd_frame_id(self, t):
+        return _cloud(t, *_crowd_at(t), frame_id=str(self.rng.choice(["odom", "", "base_link", "map "])))
+
+
+def _rss_mb(pid) -> dict[int, float]:
+    """Resident size (MB) of a process and of each of its descendants (the effects process,
+    multiprocessing's resource tracker)."""
+    out, todo = {}, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            status = Path(f"/proc/{p}/status").read_text()
+            out[p] = int(next(line.split()[1] for line in status.splitlines() if line.startswith("VmRSS"))) / 1024
+            for task in Path(f"/proc/{p}/task").glob("*"):
+                todo += [int(c) for c in (task / "children").read_text().split()]
+        except (OSError, StopIteration):
+            continue
+    return out
+
+
+def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(probe):
+    """12 s: a valid 12-person crowd at 50 Hz, a hostile frame between each two of its frames."""
+    probe.listen("/crowd/forecasts", PointCloud2)
+    probe.listen("/diagnostics", DiagnosticArray)
+    pred = NodeProcess("predictor_node", ENV)          # default parameters and model, effects on
+    pub = probe.node.create_publisher(PointCloud2, "/crowd/tracks", 10)
+    peak, peaks = [0.0], {}
+    done = threading.Event()
+
+    def sample_memory():
+        while not done.is_set():
+            now = _rss_mb(pred.proc.pid)
+            peak[0] = max(peak[0], sum(now.values()))
+            for p, mb in now.items():
+                peaks[p] = max(peaks.get(p, 0.0), mb)
+            time.sleep(0.1)
+    sampler = threading.Thread(target=sample_memory, daemon=True)
+    try:
+        probe.wait_for_subscriber(pub)
+        t = end = 20000.0
+
+        def answered():
+            nonlocal t
+            t += 0.02
+            pub.publish(_cloud(t, *_crowd_at(t)))
+            time.sleep(0.02)
+            return any(to_sec(m.header.stamp) > end for m in probe.messages("/crowd/forecasts"))
+        probe.wait_until(answered, "the predictor's first forecast")
+        sampler.start()
+        hostile, start, sent = Hostile(), t, {}
+        wall0 = time.monotonic()
+        for k in range(600):
+            t = start + 0.02 * (k + 1)
+            ids, pos = _crowd_at(t)
+            pub.publish(_cloud(t, ids, pos))
+            sent[round(t, 3)] = set(ids.tolist())
+            pub.publish(hostile(k, t + 0.01))
+            time.sleep(max(0.0, wall0 + 0.02 * (k + 1) - time.monotonic()))     # 50 Hz of each
+        end = t
+        probe.wait_until(answered, "a forecast after the stream")
+        probe.clear("/diagnostics")
+        probe.wait_until(lambda: _diagnostic(probe), "diagnostics after the stream")
+        done.set()
+        sampler.join()
+
+        # (A hostile frame can be well-formed by chance, a random layout that happens to be right: only the
+        # valid frames' forecasts are checked.)
+        valid = [m for m in probe.messages("/crowd/forecasts") if round(to_sec(m.header.stamp), 3) in sent]
+        for m in valid:
+            assert set(table.unpack(m, table.FORECASTS)["id"]) == sent[round(to_sec(m.header.stamp), 3)]
+        stamps = np.array([to_sec(m.header.stamp) for m in valid])
+        per_second = np.histogram(stamps, bins=12, range=(start, end))[0]
+        per_two_seconds = per_second.reshape(6, 2).sum(1)
+        diag = _diagnostic(probe)
+        report = (f"hostile stream: {len(valid)} forecasts of 600 valid frames, per second of the stream "
+                  f"{per_second.tolist()}, peak resident {peak[0]:.0f} MB (by process {peaks}), diagnostics {diag}")
+        print(report)
+        assert (per_two_seconds >= 5).all(), report       # on an idle 2-core machine: about 25 a second
+        assert peak[0] < RSS_LIMIT_MB, report
+        # Best effort: frames the node had no time to take are dropped by DDS, so counts are of what arrived.
+        received = int(diag["frames_received"])
+        assert received >= 600
+        assert int(diag["frames_rejected"]) >= received * 5 // 14     # ~6 of every 14 frames are unusable
+        assert int(diag["frames_cut"]) > 0 and int(diag["frames_stale"]) > 0
+        assert diag["history_resets"] == "0"
+    finally:
+        done.set()
+        assert pred.stop() == 0
+
+
+def _effects_started(probe, stamp):
+    return any(to_sec(m.header.stamp) > stamp for m in probe.messages("/crowd/causal_effects"))
+
+
+def test_sigint_in_the_middle_of_a_removal_pass_shuts_down_without_errors(probe):
+    probe.listen("/crowd/causal_effects", PointCloud2)
+    sim = NodeProcess("simulator_node", ENV, scenario="density", publish_clock=True, real_time_factor=1.0, seed=1)
+    pred = NodeProcess("predictor_node", ENV, use_sim_time=True)
+    try:
+        probe.wait_until(lambda: len(probe.messages("/crowd/causal_effects")) >= 3, "effects of the dense crowd")
+        newest = max(to_sec(m.header.stamp) for m in probe.messages("/crowd/causal_effects"))
+        probe.wait_until(lambda: _effects_started(probe, newest), "the next removal pass to finish")
+        # The effects worker starts the next pass at once; 37 agents keep it busy for a while.
+        pred.proc.send_signal(signal.SIGINT)
+        code, err = pred.finish()
+        assert code == 0, err
+        # Nothing but its start-up line: no failed publish, no un-awaited coroutine, no C++ terminate.
+        assert [line for line in err.splitlines() if line.strip() and not line.startswith("[INFO]")] == [], err
+    finally:
+        pred.stop()
+        sim.stop()
+
+
+def test_a_namespace_and_remaps_move_every_topic(probe):
+    for topic, kind in (("/robot1/crowd/causal_effects", PointCloud2), ("/planner/people", PointCloud2),
+                        ("/robot1/diagnostics", DiagnosticArray)):
+        probe.listen(topic, kind)
+    pred = NodeProcess("predictor_node", ENV, remap={"__ns": "/robot1", "crowd/forecasts": "/planner/people"},
+                       model="synthetic_ranking")
+    pub = probe.node.create_publisher(PointCloud2, "/robot1/crowd/tracks", 10)
+    try:
+        probe.wait_for_subscriber(pub)
+        t = 30000.0
+
+        def heard_all():
+            nonlocal t
+            t += 0.1
+            pub.publish(_cloud(t, *_crowd_at(t)))
+            time.sleep(0.05)
+            return (probe.messages("/planner/people") and probe.messages("/robot1/crowd/causal_effects")
+                    and _diagnostic(probe, "/robot1/diagnostics"))
+        probe.wait_until(heard_all, "forecasts, effects and diagnostics under /robot1 and the remap")
+    finally:
+        assert pred.stop() == 0
+
+
+def test_a_best_effort_tracker_is_heard(probe):
+    """Many perception drivers publish with the sensor-data profile (best effort)."""
+    probe.listen("/crowd/forecasts", PointCloud2)
+    pred = NodeProcess("predictor_node", ENV, model="synthetic_ranking", effects=False)
+    pub = probe.node.create_publisher(PointCloud2, "/crowd/tracks", qos_profile_sensor_data)
+    try:
+        probe.wait_for_subscriber(pub)
+        t = 40000.0
+
+        def answered():
+            nonlocal t
+            t += 0.1
+            pub.publish(_cloud(t, *_crowd_at(t)))
+            time.sleep(0.05)
+            return any(to_sec(m.header.stamp) > 40000.0 for m in probe.messages("/crowd/forecasts"))
+        probe.wait_until(answered, "forecasts from best-effort tracks")
+    finally:
+        assert pred.stop() == 0

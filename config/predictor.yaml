@@ -1,7 +1,7 @@
 # predictor_node parameters (docs/interfaces.md, "Node parameters"); used by launch/demo.launch.py.
 predictor_node:
   ros__parameters:
-    model: synthetic_ranking_present  # a path, or the name of a shipped model in models/
+    model: synthetic_ranking_present  # a path, or the name of a shipped model (models/, installed: share/)
     input: pointcloud2        # pointcloud2, markerarray, posearray
     robot_odom_topic: ""      # nav_msgs/Odometry of the robot; empty for none
     frame_id: map

@@ -22,3 +22,16 @@ def make_crowd(positions, goals, velocities=None, leader=None):
 @pytest.fixture
 def crowd_factory():
     return make_crowd
+
+
+@pytest.fixture(scope="module")
+def probe():
+    """A DDS probe node in this process (test/ros_probe.py), for the modules that drive real nodes."""
+    import rclpy
+
+    from ros_probe import Probe
+    rclpy.init()
+    p = Probe()
+    yield p
+    p.close()
+    rclpy.try_shutdown()

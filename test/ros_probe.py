@@ -10,10 +10,13 @@ import subprocess
 import threading
 import time
 
+import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from causal_predict_ros.dds import loopback_env, node_command
+from causal_predict_ros.io import crowd, table
+from causal_predict_ros.nodes.common import to_time
 
 # One domain for the whole test run: every module's probe (this process) and the nodes it starts join it.
 # (A domain per module would not work: pytest imports every module before running any, so the last
@@ -91,3 +94,21 @@ class Probe:
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
+
+
+def tracks_cloud(stamp: float, ids, positions, frame_id: str = "map"):
+    """A tracks PointCloud2 (velocities zero) as a tracker would publish it."""
+    from sensor_msgs.msg import PointCloud2, PointField
+    from std_msgs.msg import Header
+    cols = crowd.tracks_columns(ids, positions, np.zeros((len(ids), 2)))
+    return table.to_message(table.pack(table.TRACKS, cols), PointCloud2, PointField,
+                            Header(stamp=to_time(stamp), frame_id=frame_id))
+
+
+def diagnostic(probe: Probe, node_name: str, topic: str = "/diagnostics") -> dict | None:
+    """The key-values of the newest status of ``node_name`` heard on ``topic``, None before any."""
+    for msg in reversed(probe.messages(topic)):
+        for status in msg.status:
+            if status.name == node_name:
+                return {kv.key: kv.value for kv in status.values}
+    return None

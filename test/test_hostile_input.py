@@ -4,7 +4,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from causal_predict_ros.errors import FrameError, TableError
@@ -28,6 +28,8 @@ def _cloud(fields, data, width, height=1, point_step=24, bigendian=False):
 @given(fields=FIELDS, data=st.binary(max_size=400), width=st.integers(0, 40), height=st.integers(0, 3),
        point_step=st.integers(0, 64), bigendian=st.booleans(),
        schema=st.sampled_from([table.TRACKS, table.FORECASTS, table.EFFECTS]))
+@example(fields=[SimpleNamespace(name="x", offset=-4, datatype=table.FLOAT32, count=1)], data=bytes(48), width=2,
+         height=1, point_step=24, bigendian=False, schema=table.TRACKS)     # a bag message can carry any offset
 def test_any_bytes_and_any_fields_give_a_table_or_a_table_error(fields, data, width, height, point_step, bigendian,
                                                                  schema):
     msg = _cloud(fields, data, width, height, point_step, bigendian)
@@ -191,6 +193,23 @@ def test_a_real_jump_back_resets_and_keeps_the_frames_that_confirmed_it():
     assert len(h.tracks[1]) == 4                        # 0.0, 0.1, 0.2, 0.3: nothing of the new timeline lost
 
 
+def test_a_stray_frame_far_ahead_is_dropped_and_a_real_jump_ahead_goes_on():
+    h, clean = TrackHistory(forget_after=2.0), TrackHistory(forget_after=2.0)
+    times = np.round(np.arange(100.0, 104.0, 0.1), 6)
+    _walk(clean, times)
+    _walk(h, times[:-1])
+    with pytest.raises(StaleFrame, match="far ahead"):
+        h.update(1e6, [77], [[0.0, 0.0]])                   # one frame from a broken clock
+    _walk(h, times[-1:])
+    assert h.resets == 0 and sorted(h.tracks) == [1, 2]
+    np.testing.assert_array_equal(h.window()[1], clean.window()[1])
+    for t in (500.0, 500.1):                                # the stream really resumes later on
+        with pytest.raises(StaleFrame):
+            _walk(h, [t])
+    _walk(h, [500.2])
+    assert h.resets == 1 and h.newest == 500.2 and len(h.tracks[1]) == 3
+
+
 def test_fresh_ids_cannot_grow_the_track_store_without_bound():
     h = TrackHistory(max_tracks=50)
     rng = np.random.default_rng(2)
@@ -199,3 +218,21 @@ def test_fresh_ids_cannot_grow_the_track_store_without_bound():
         h.update(0.02 * k, ids, rng.uniform(-50, 50, (20, 2)))
     assert len(h.tracks) == len(h.last_seen) == 50
     assert set(h.newest_ids.tolist()) <= set(h.tracks)          # the newest frame's agents are kept
+
+
+def test_a_refused_posearray_frame_leaves_the_association_as_it_was():
+    online = OnlinePredictor(predictor=None, effects=False)
+    first = online.add(10.0, None, [[0.0, 0.0], [3.0, 0.0]]).ids
+    before = online.associator.snapshot()
+    with pytest.raises(StaleFrame):
+        online.add(9.95, None, [[0.0, 0.0], [3.0, 0.0], [7.0, 7.0]])       # delivered late
+    assert online.associator.next_id == before[-1] and len(online.associator.ids) == len(before[2])
+    assert online.add(10.1, None, [[0.1, 0.0], [3.1, 0.0]]).ids.tolist() == first.tolist()
+
+
+def test_the_association_remembers_at_most_max_tracks():
+    online = OnlinePredictor(predictor=None, effects=False, limits=Limits(max_agents=5))
+    rng = np.random.default_rng(3)
+    for k in range(40):                                   # 5 new people every frame, far apart
+        online.add(0.02 * k, None, rng.uniform(-1000, 1000, (5, 2)))
+    assert len(online.associator.ids) == 50

@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
+from causal_predict_ros.constants import AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL, NO_LABEL, NON_CAUSAL
 from causal_predict_ros.sim.engine import Crowd, rollout
 from causal_predict_ros.sim.labels import categorise, label
-from causal_predict_ros.sim.params import AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL, NO_LABEL, NON_CAUSAL, SimParams
+from causal_predict_ros.sim.params import SimParams
 
 P = SimParams()
 

@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
+from causal_predict_ros.constants import PRED_FRAMES
 from causal_predict_ros.sim.engine import rollout
 from causal_predict_ros.sim.live import LiveCrowd
-from causal_predict_ros.sim.params import PRED_FRAMES, SimParams
+from causal_predict_ros.sim.params import SimParams
 
 
 def test_arrivals_are_replaced_with_new_ids_so_the_crowd_never_empties():

@@ -1,47 +1,26 @@
 """predictor_node as a robot stack meets it, over Fast DDS on loopback: a hostile stream between the frames
 of a valid crowd, SIGINT in the middle of a removal pass, a namespace and remaps, a best-effort tracker."""
+import os
 import signal
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
-import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2, PointField
-from std_msgs.msg import Header
 
-from causal_predict_ros.io import crowd, table
-from causal_predict_ros.nodes.common import to_sec, to_time
-from ros_probe import ENV, NodeProcess, Probe
+from causal_predict_ros.io import table
+from causal_predict_ros.nodes.common import to_sec
+from ros_probe import ENV, NodeProcess, diagnostic, tracks_cloud
 
 CROWD_IDS = np.arange(1, 13)
 RSS_LIMIT_MB = 1500          # predictor and effects process together, over the whole hostile stream
 
 
-@pytest.fixture(scope="module")
-def probe():
-    rclpy.init()
-    p = Probe()
-    yield p
-    p.close()
-    rclpy.try_shutdown()
-
-
 def _diagnostic(probe, topic="/diagnostics"):
-    for msg in reversed(probe.messages(topic)):
-        for status in msg.status:
-            if status.name == "predictor_node":
-                return {kv.key: kv.value for kv in status.values}
-    return {}
-
-
-def _cloud(stamp, ids, pos, frame_id="map"):
-    cols = crowd.tracks_columns(ids, pos, np.zeros((len(ids), 2)))
-    return table.to_message(table.pack(table.TRACKS, cols), PointCloud2, PointField,
-                            Header(stamp=to_time(stamp), frame_id=frame_id))
+    return diagnostic(probe, "predictor_node", topic) or {}
 
 
 def _crowd_at(t):
@@ -64,12 +43,12 @@ class Hostile:
         return self.kinds[k % len(self.kinds)](t)
 
     def random_bytes(self, t):
-        m = _cloud(t, *_crowd_at(t))
+        m = tracks_cloud(t, *_crowd_at(t))
         m.data = self.rng.bytes(len(m.data))       # garbage ids and coordinates in a valid layout
         return m
 
     def random_fields(self, t):
-        m = _cloud(t, *_crowd_at(t))
+        m = tracks_cloud(t, *_crowd_at(t))
         m.fields = [PointField(name=str(self.rng.choice(["x", "y", "id", "q"])), offset=int(self.rng.integers(0, 40)),
                                datatype=int(self.rng.integers(1, 9)), count=1) for _ in range(self.rng.integers(0, 6))]
         return m
@@ -77,18 +56,18 @@ class Hostile:
     def bad_numbers(self, t):
         ids, pos = _crowd_at(t)
         pos[self.rng.integers(len(pos)), self.rng.integers(2)] = self.rng.choice([np.nan, np.inf, -np.inf, 1e30])
-        return _cloud(t, ids, pos)
+        return tracks_cloud(t, ids, pos)
 
     def huge_crowd(self, t):
         ids = 1000 + self.rng.choice(2**31 - 1000, 5000, replace=False)
-        return _cloud(t, ids, self.rng.uniform(-50, 50, (5000, 2)))
+        return tracks_cloud(t, ids, self.rng.uniform(-50, 50, (5000, 2)))
 
     def old_stamp(self, t):
         old = t - self.rng.uniform(1.5, 1000.0)
-        return _cloud(old, *_crowd_at(old))
+        return tracks_cloud(old, *_crowd_at(old))
 
     def bad_layout(self, t):
-        m = _cloud(t, *_crowd_at(t))
+        m = tracks_cloud(t, *_crowd_at(t))
         if self.rng.random() < 0.5:
             m.width = int(m.width * self.rng.integers(2, 1000))
         else:
@@ -96,7 +75,7 @@ class Hostile:
         return m
 
     def odd_frame_id(self, t):
-        return _cloud(t, *_crowd_at(t), frame_id=str(self.rng.choice(["odom", "", "base_link", "map "])))
+        return tracks_cloud(t, *_crowd_at(t), frame_id=str(self.rng.choice(["odom", "", "base_link", "map "])))
 
 
 def _rss_mb(pid) -> dict[int, float]:
@@ -139,21 +118,24 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         def answered():
             nonlocal t
             t += 0.02
-            pub.publish(_cloud(t, *_crowd_at(t)))
+            pub.publish(tracks_cloud(t, *_crowd_at(t)))
             time.sleep(0.02)
             return any(to_sec(m.header.stamp) > end for m in probe.messages("/crowd/forecasts"))
         probe.wait_until(answered, "the predictor's first forecast")
         sampler.start()
-        hostile, start, sent = Hostile(), t, {}
-        wall0 = time.monotonic()
+        # Every message is made before the stream starts, so that this process only publishes during it.
+        hostile, start, sent, stream = Hostile(), t, {}, []
         for k in range(600):
             t = start + 0.02 * (k + 1)
             ids, pos = _crowd_at(t)
-            pub.publish(_cloud(t, ids, pos))
+            stream += [tracks_cloud(t, ids, pos), hostile(k, t + 0.01)]
             sent[round(t, 3)] = set(ids.tolist())
-            pub.publish(hostile(k, t + 0.01))
-            time.sleep(max(0.0, wall0 + 0.02 * (k + 1) - time.monotonic()))     # 50 Hz of each
         end = t
+        wall0 = time.monotonic()
+        for k, msg in enumerate(stream):
+            pub.publish(msg)
+            time.sleep(max(0.0, wall0 + 0.01 * (k + 1) - time.monotonic()))     # 50 Hz of each kind
+        wall = time.monotonic() - wall0
         probe.wait_until(answered, "a forecast after the stream")
         probe.clear("/diagnostics")
         probe.wait_until(lambda: _diagnostic(probe), "diagnostics after the stream")
@@ -169,8 +151,9 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         per_second = np.histogram(stamps, bins=12, range=(start, end))[0]
         per_two_seconds = per_second.reshape(6, 2).sum(1)
         diag = _diagnostic(probe)
-        report = (f"hostile stream: {len(valid)} forecasts of 600 valid frames, per second of the stream "
-                  f"{per_second.tolist()}, peak resident {peak[0]:.0f} MB (by process {peaks}), diagnostics {diag}")
+        report = (f"hostile stream ({wall:.1f} s): {len(valid)} forecasts of 600 valid frames, per second of the "
+                  f"stream {per_second.tolist()}, peak resident {peak[0]:.0f} MB (by process {peaks}), "
+                  f"diagnostics {diag}")
         print(report)
         assert (per_two_seconds >= 5).all(), report       # on an idle 2-core machine: about 25 a second
         assert peak[0] < RSS_LIMIT_MB, report
@@ -185,8 +168,24 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         assert pred.stop() == 0
 
 
-def _effects_started(probe, stamp):
-    return any(to_sec(m.header.stamp) > stamp for m in probe.messages("/crowd/causal_effects"))
+def _effects_child(pid: int) -> int:
+    """The node's effects process (multiprocessing also starts a resource tracker beside it)."""
+    kids = [int(c) for task in Path(f"/proc/{pid}/task").glob("*") for c in (task / "children").read_text().split()]
+    (child,) = [k for k in kids if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()
+                and b"resource_tracker" not in Path(f"/proc/{k}/cmdline").read_bytes()]
+    return child
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _computing(pid: int) -> bool:
+    """The process used CPU in the last 50 ms (a removal pass is running)."""
+    before = _cpu_seconds(pid)
+    time.sleep(0.05)
+    return _cpu_seconds(pid) > before
 
 
 def test_sigint_in_the_middle_of_a_removal_pass_shuts_down_without_errors(probe):
@@ -195,9 +194,8 @@ def test_sigint_in_the_middle_of_a_removal_pass_shuts_down_without_errors(probe)
     pred = NodeProcess("predictor_node", ENV, use_sim_time=True)
     try:
         probe.wait_until(lambda: len(probe.messages("/crowd/causal_effects")) >= 3, "effects of the dense crowd")
-        newest = max(to_sec(m.header.stamp) for m in probe.messages("/crowd/causal_effects"))
-        probe.wait_until(lambda: _effects_started(probe, newest), "the next removal pass to finish")
-        # The effects worker starts the next pass at once; 37 agents keep it busy for a while.
+        child = _effects_child(pred.proc.pid)
+        probe.wait_until(lambda: _computing(child), "a removal pass in the effects process")
         pred.proc.send_signal(signal.SIGINT)
         code, err = pred.finish()
         assert code == 0, err
@@ -206,6 +204,19 @@ def test_sigint_in_the_middle_of_a_removal_pass_shuts_down_without_errors(probe)
     finally:
         pred.stop()
         sim.stop()
+
+
+def _publish_crowd_until(probe, pub, t0: float, condition, what: str) -> None:
+    """Publish the crowd at a sensor's pace (10 Hz of stamps from t0) until ``condition()`` holds."""
+    t = t0
+
+    def step():
+        nonlocal t
+        t += 0.1
+        pub.publish(tracks_cloud(t, *_crowd_at(t)))
+        time.sleep(0.05)
+        return condition()
+    probe.wait_until(step, what)
 
 
 def test_a_namespace_and_remaps_move_every_topic(probe):
@@ -217,16 +228,10 @@ def test_a_namespace_and_remaps_move_every_topic(probe):
     pub = probe.node.create_publisher(PointCloud2, "/robot1/crowd/tracks", 10)
     try:
         probe.wait_for_subscriber(pub)
-        t = 30000.0
-
-        def heard_all():
-            nonlocal t
-            t += 0.1
-            pub.publish(_cloud(t, *_crowd_at(t)))
-            time.sleep(0.05)
-            return (probe.messages("/planner/people") and probe.messages("/robot1/crowd/causal_effects")
-                    and _diagnostic(probe, "/robot1/diagnostics"))
-        probe.wait_until(heard_all, "forecasts, effects and diagnostics under /robot1 and the remap")
+        _publish_crowd_until(probe, pub, 30000.0, lambda: probe.messages("/planner/people")
+                             and probe.messages("/robot1/crowd/causal_effects")
+                             and _diagnostic(probe, "/robot1/diagnostics"),
+                             "forecasts, effects and diagnostics under /robot1 and the remap")
     finally:
         assert pred.stop() == 0
 
@@ -238,14 +243,8 @@ def test_a_best_effort_tracker_is_heard(probe):
     pub = probe.node.create_publisher(PointCloud2, "/crowd/tracks", qos_profile_sensor_data)
     try:
         probe.wait_for_subscriber(pub)
-        t = 40000.0
-
-        def answered():
-            nonlocal t
-            t += 0.1
-            pub.publish(_cloud(t, *_crowd_at(t)))
-            time.sleep(0.05)
-            return any(to_sec(m.header.stamp) > 40000.0 for m in probe.messages("/crowd/forecasts"))
-        probe.wait_until(answered, "forecasts from best-effort tracks")
+        _publish_crowd_until(probe, pub, 40000.0, lambda: any(to_sec(m.header.stamp) > 40000.0
+                                                              for m in probe.messages("/crowd/forecasts")),
+                             "forecasts from best-effort tracks")
     finally:
         assert pred.stop() == 0

@@ -7,14 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Pose, PoseArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.srv import GetParameters
 from rclpy.parameter import parameter_value_to_python
-from sensor_msgs.msg import PointCloud2, PointField
+from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
@@ -22,26 +21,9 @@ from visualization_msgs.msg import MarkerArray
 from causal_predict_ros.io import crowd, table
 from causal_predict_ros.nodes.common import to_sec, to_time
 from causal_predict_ros.tracking.online import ROBOT_ID
-from ros_probe import ENV, NodeProcess, Probe
+from ros_probe import ENV, NodeProcess, diagnostic, tracks_cloud
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def probe():
-    rclpy.init()
-    p = Probe()
-    yield p
-    p.close()
-    rclpy.try_shutdown()
-
-
-def _diagnostic(probe, node_name):
-    for msg in reversed(probe.messages("/diagnostics")):
-        for status in msg.status:
-            if status.name == node_name:
-                return {kv.key: kv.value for kv in status.values}
-    return None
 
 
 def _fields(msg):
@@ -86,9 +68,9 @@ def test_simulator_and_predictor_contracts_stamps_rates_and_restart(probe):
         assert {"tracks", "forecasts"} <= namespaces
         assert all(m.lifetime.sec == 0 and m.lifetime.nanosec == 0
                    for msg in probe.messages("/crowd/markers") for m in msg.markers)
-        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("effects_latency_p50_ms", "") != "",
+        probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("effects_latency_p50_ms", "") != "",
                          "predictor diagnostics")
-        diag = _diagnostic(probe, "predictor_node")
+        diag = diagnostic(probe, "predictor_node")
         assert {"input_rate_hz", "agents", "frames_skipped", "frames_rejected", "latency_p95_ms",
                 "frames_with_effects", "effect_frames_skipped", "effects_latency_p95_ms"} <= set(diag)
         assert diag["frames_rejected"] == "0" and int(diag["frames_with_effects"]) > 0
@@ -99,16 +81,10 @@ def test_simulator_and_predictor_contracts_stamps_rates_and_restart(probe):
         sim = NodeProcess("simulator_node", ENV, rate_hz=10.0, seed=4, publish_clock=True, real_time_factor=2.0)
         probe.wait_until(lambda: any(to_sec(m.header.stamp) < 1000 for m in probe.messages("/crowd/forecasts")),
                          "forecasts in the restarted simulator's time")
-        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("history_resets") == "1",
+        probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("history_resets") == "1",
                          "the predictor's history reset")
     finally:
         assert sim.stop() == 0 and pred.stop() == 0          # clean shutdown on SIGTERM
-
-
-def _cloud(stamp, ids, pos):
-    cols = crowd.tracks_columns(ids, pos, np.zeros((len(ids), 2)))
-    return table.to_message(table.pack(table.TRACKS, cols), PointCloud2, PointField,
-                            Header(stamp=to_time(stamp), frame_id="map"))
 
 
 def _walkers(t, n=4):
@@ -129,30 +105,30 @@ def test_predictor_rejects_and_counts_malformed_frames_and_keeps_serving(probe):
         def send_valid():
             nonlocal t
             t += 0.1
-            pub.publish(_cloud(t, *_walkers(t)))
+            pub.publish(tracks_cloud(t, *_walkers(t)))
 
         def nan_frame():
             ids, pos = _walkers(t + 0.05)
             pos[1, 0] = np.nan
-            return _cloud(t + 0.05, ids, pos)
+            return tracks_cloud(t + 0.05, ids, pos)
 
         def duplicate_ids():
             ids, pos = _walkers(t + 0.05)
             ids[2] = ids[1]
-            return _cloud(t + 0.05, ids, pos)
+            return tracks_cloud(t + 0.05, ids, pos)
 
         def truncated():
-            m = _cloud(t + 0.05, *_walkers(t + 0.05))
+            m = tracks_cloud(t + 0.05, *_walkers(t + 0.05))
             m.data = bytes(m.data)[:-7]
             return m
 
         def missing_field():
-            m = _cloud(t + 0.05, *_walkers(t + 0.05))
+            m = tracks_cloud(t + 0.05, *_walkers(t + 0.05))
             m.fields = [f for f in m.fields if f.name != "id"]
             return m
 
         def backwards():
-            return _cloud(t - 0.3, *_walkers(t - 0.3))
+            return tracks_cloud(t - 0.3, *_walkers(t - 0.3))
 
         # Discovery completes on each side in its own time: send until the predictor answers.
         def answered():
@@ -168,8 +144,8 @@ def test_predictor_rejects_and_counts_malformed_frames_and_keeps_serving(probe):
             probe.wait_until(lambda: probe.messages("/crowd/forecasts")
                              and to_sec(probe.messages("/crowd/forecasts")[-1].header.stamp) >= t - 1e-6,
                              f"a forecast after {make.__name__}")
-        pub.publish(_cloud(t + 0.1, [], np.zeros((0, 2))))        # an empty frame is valid: nobody around
-        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("frames_rejected") == str(bad),
+        pub.publish(tracks_cloud(t + 0.1, [], np.zeros((0, 2))))        # an empty frame is valid: nobody around
+        probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("frames_rejected") == str(bad),
                          f"{bad} rejected frames in the diagnostics")
         last = probe.messages("/crowd/forecasts")[-1]
         assert set(table.unpack(last, table.FORECASTS)["id"]) <= {1, 2, 3, 4}
@@ -282,7 +258,7 @@ def test_the_effects_process_is_restarted_when_it_dies(probe):
     def effects_after(stamp):
         nonlocal t
         t += 0.1
-        pub.publish(_cloud(t, *_walkers(t)))
+        pub.publish(tracks_cloud(t, *_walkers(t)))
         time.sleep(0.05)
         return any(to_sec(m.header.stamp) > stamp for m in probe.messages("/crowd/causal_effects"))
     try:
@@ -292,7 +268,7 @@ def test_the_effects_process_is_restarted_when_it_dies(probe):
         os.kill(child, 9)
         killed_at = t
         probe.wait_until(lambda: effects_after(killed_at + 0.5), "effects from a new effects process")
-        probe.wait_until(lambda: (_diagnostic(probe, "predictor_node") or {}).get("effects_process_restarts") == "1",
+        probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("effects_process_restarts") == "1",
                          "the restart in the diagnostics")
         assert len(_effects_children(pred.proc.pid)) == 1
     finally:

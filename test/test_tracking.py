@@ -42,7 +42,12 @@ def test_short_gaps_are_bridged_long_gaps_and_unobserved_past_are_nan():
 def test_a_track_that_vanishes_for_long_starts_afresh_and_reused_ids_do_too():
     h = TrackHistory(forget_after=2.0)
     _feed(h, np.arange(0, 3.0, 0.1), lambda t: [7], lambda t: [[t, 0.0]])
-    _feed(h, np.arange(6.0, 6.35, 0.1), lambda t: [7], lambda t: [[100.0, t]])   # someone else, 3 s later
+    for k, t in enumerate(np.arange(6.0, 6.35, 0.1)):       # someone else, 3 s later
+        if k < 2:                                            # far ahead: stray until the next frames confirm
+            with pytest.raises(FrameError, match="far ahead"):
+                h.update(t, [7], [[100.0, t]])
+        else:
+            h.update(t, [7], [[100.0, t]])
     _, hist = h.window()
     assert np.isfinite(hist[0, -1]).all() and np.isnan(hist[0, :-1]).all()
     assert np.nanmax(np.abs(hist[0, :, 0] - 100.0)) < 1e-9
@@ -56,7 +61,7 @@ def test_time_jumping_back_resets_and_small_steps_back_are_refused():
         h.update(newest - 0.3, [1], [[0.0, 0.0]])
     assert h.newest == newest and h.resets == 0
     for k, t in enumerate((0.0, 0.1)):                       # the bag looped: unconfirmed at first
-        with pytest.raises(FrameError, match="not after"):
+        with pytest.raises(FrameError, match="far before"):
             h.update(t, [1], [[9.0, 9.0 + k]])
         assert h.newest == newest and h.resets == 0
     h.update(0.2, [1], [[9.0, 9.2]])                         # the third frame in a row confirms it

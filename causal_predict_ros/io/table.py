@@ -95,6 +95,8 @@ def unpack(msg, schema: Schema, required: tuple[str, ...] | None = None) -> dict
         if int(f.count) not in (0, 1):
             raise TableError(f"field {name!r} has count {int(f.count)}, expected 1")
         size = np.dtype(DTYPES[code]).itemsize
+        if int(f.offset) < 0:
+            raise TableError(f"field {name!r} has a negative offset {int(f.offset)}")
         if int(f.offset) + size > step:
             raise TableError(f"field {name!r} at offset {int(f.offset)} runs past point_step {step}")
         if rows == 0:

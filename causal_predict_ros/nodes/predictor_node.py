@@ -22,8 +22,10 @@ reliable, which both kinds of subscriber accept.
 """
 from __future__ import annotations
 
+import sys
 import threading
 import time
+import traceback
 from collections import deque
 
 import numpy as np
@@ -182,9 +184,13 @@ class PredictorNode(Node):
         try:
             stage()
             return True
-        except Exception as e:                         # a failure must not kill the worker
+        except CausalPredictError as e:                # expected (the effects process died): one line
             if not self.closing.is_set():              # at shutdown, an interrupted pass is expected
                 self.get_logger().error(f"{name} failed: {type(e).__name__}: {e}")
+            return False
+        except Exception:                              # a bug: logged with its traceback, the worker goes on
+            if not self.closing.is_set():
+                self.get_logger().error(f"{name} failed:\n{traceback.format_exc()}")
             return False
 
     def publish_forecasts(self, result, header: Header) -> None:
@@ -259,6 +265,11 @@ def latency_ms(name: str, seconds) -> dict:
 
 
 def main(args=None) -> int:
+    # The forecast worker's forward pass hands the interpreter lock back and forth thousands of times;
+    # with the default 5 ms switch interval, every handback can wait a whole interval behind a callback
+    # thread parsing frames, and a 4 ms pass takes hundreds of ms under a fast input (measured with
+    # test/test_node_robustness.py's hostile stream). A shorter interval bounds each wait.
+    sys.setswitchinterval(0.0005)
     return common.main_for(PredictorNode, args)
 
 

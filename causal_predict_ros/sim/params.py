@@ -3,20 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-# The shared numbers live in constants.py; re-exported because the tests import them from here.
-from ..constants import (  # noqa: F401
-    AMBIGUOUS,
-    CAUSAL_MIN,
-    DIRECT_CAUSAL,
-    FRAME_DT,
-    INDIRECT_CAUSAL,
-    N_FRAMES,
-    NO_LABEL,
-    NON_CAUSAL,
-    NON_CAUSAL_MAX,
-    OBS_FRAMES,
-    PRED_FRAMES,
-)
+from ..constants import FRAME_DT
 
 ORCA_DT = 0.02   # s, one ORCA step (50 Hz)
 

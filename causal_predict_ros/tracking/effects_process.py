@@ -10,8 +10,10 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import threading
+import traceback
 
-from ..errors import EffectsProcessError
+from ..errors import CausalPredictError, EffectsProcessError
 from ..model.predictor import Prediction
 
 
@@ -21,8 +23,11 @@ def _serve(model: str, threads: int, niceness: int, conn) -> None:
     from ..model.predictor import Predictor
     try:
         predictor = Predictor.load(model, threads=threads)
-    except Exception as e:                             # reported to the parent, which raises it
+    except CausalPredictError as e:                    # reported to the parent, which raises it
         conn.send(f"{type(e).__name__}: {e}")
+        return
+    except Exception:                                  # a bug: the parent gets its traceback
+        conn.send(traceback.format_exc())
         return
     conn.send("ready")
     while True:
@@ -33,8 +38,8 @@ def _serve(model: str, threads: int, niceness: int, conn) -> None:
         try:
             out = predictor.predict(history, effects=True)
             conn.send((out.forecasts, out.effects))
-        except Exception as e:
-            conn.send(f"{type(e).__name__}: {e}")
+        except Exception:                              # the parent logs it with this traceback and goes on
+            conn.send(traceback.format_exc())
 
 
 class EffectsProcess:
@@ -48,6 +53,7 @@ class EffectsProcess:
         self._args = (str(model), threads, niceness)
         self.restarts = 0
         self._stopped = False
+        self._lock = threading.Lock()       # stop() against a restart in predict()
         self._start()
 
     def _start(self) -> None:
@@ -71,12 +77,13 @@ class EffectsProcess:
     def predict(self, history, effects: bool = True) -> Prediction:
         if not effects:
             raise ValueError("EffectsProcess only computes effects; use the Predictor for forecasts")
-        if self._stopped:
-            raise EffectsProcessError("effects process stopped")
-        if not self._proc.is_alive():
-            self.close()
-            self._start()
-            self.restarts += 1
+        with self._lock:
+            if self._stopped:
+                raise EffectsProcessError("effects process stopped")
+            if not self._proc.is_alive():
+                self.close()
+                self._start()
+                self.restarts += 1
         try:
             self._conn.send(history)
         except (BrokenPipeError, OSError):
@@ -89,9 +96,10 @@ class EffectsProcess:
     def stop(self) -> None:
         """End the child now, mid-pass if need be (shutdown): a thread waiting in :meth:`predict` gets
         EffectsProcessError at once, and no later call starts a new child."""
-        self._stopped = True
-        if self._proc.is_alive():
-            self._proc.terminate()
+        with self._lock:
+            self._stopped = True
+            if self._proc.is_alive():
+                self._proc.terminate()
 
     def close(self, timeout: float = 5.0) -> None:
         """Close the pipe, so the child returns; kill it if it has not within ``timeout`` seconds (at

@@ -69,23 +69,30 @@ class TrackHistory:
 
     def update(self, stamp: float, ids, positions) -> None:
         """Add one frame (the agents seen at ``stamp``, seconds). Raises FrameError (StaleFrame for one
-        out of order), changing nothing but the record of a possible jump back in time."""
+        out of order or far ahead), changing nothing but the record of a possible jump in time."""
         ids, positions = check_frame(ids, positions, self.max_coordinate)
         stamp = float(stamp)
-        if self.newest is not None and stamp <= self.newest:
-            if stamp >= self.newest - self.reset_jump or not self._jumped_back(stamp, ids, positions):
+        if self.newest is not None:
+            if self.newest - self.reset_jump <= stamp <= self.newest:
                 raise StaleFrame(f"stamp {stamp:.3f} s is not after the newest frame's {self.newest:.3f} s")
-            frames = self.jump
-            self.reset()
-            self.resets += 1
-            for frame in frames:
-                self._add(*frame)
-            return
-        self.jump = []                    # the current timeline goes on: older frames were strays
+            # Far back, or so far ahead that every track would be forgotten: a stray frame, unless the
+            # frames after it continue its timeline.
+            if stamp < self.newest or stamp > self.newest + self.forget_after:
+                if not self._jumped(stamp, ids, positions):
+                    direction = "before" if stamp < self.newest else "ahead of"
+                    raise StaleFrame(f"stamp {stamp:.3f} s is far {direction} the newest frame's {self.newest:.3f} s")
+                frames = self.jump
+                self.reset()
+                self.resets += 1
+                for frame in frames:
+                    self._add(*frame)
+                return
+        self.jump = []                    # the current timeline goes on: the frames off it were strays
         self._add(stamp, ids, positions)
 
-    def _jumped_back(self, stamp: float, ids, positions) -> bool:
-        """Record an old frame; True once ``confirm_jump`` of them in a row continue one older timeline."""
+    def _jumped(self, stamp: float, ids, positions) -> bool:
+        """Record a frame off the current timeline; True once ``confirm_jump`` of them in a row continue
+        one other timeline."""
         last = self.jump[-1][0] if self.jump else None
         if last is None or not last < stamp <= last + self.max_gap:
             self.jump = []
@@ -133,10 +140,13 @@ class TrackHistory:
 
 
 class Associator:
-    """Ids for anonymous detections (PoseArray): greedy nearest match to each track's predicted position."""
+    """Ids for anonymous detections (PoseArray): greedy nearest match to each track's predicted position.
 
-    def __init__(self, gate: float = 1.0, forget_after: float = 2.0):
-        self.gate, self.forget_after = gate, forget_after
+    At most ``max_tracks`` tracks are remembered (the least recently seen go first); a track last seen
+    after the frame's stamp (time went back) is forgotten like one unseen for ``forget_after``."""
+
+    def __init__(self, gate: float = 1.0, forget_after: float = 2.0, max_tracks: int = 2000):
+        self.gate, self.forget_after, self.max_tracks = gate, forget_after, max_tracks
         self.pos = np.zeros((0, 2))
         self.vel = np.zeros((0, 2))
         self.ids = np.zeros(0, np.int64)
@@ -146,7 +156,7 @@ class Associator:
     def assign(self, stamp: float, positions: np.ndarray) -> np.ndarray:
         """Ids (n,) for the detections (n, 2) seen at ``stamp``: matched tracks keep theirs, others get new."""
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
-        alive = stamp - self.stamp <= self.forget_after
+        alive = (self.stamp <= stamp) & (stamp - self.stamp <= self.forget_after)
         pos, vel, ids, seen = self.pos[alive], self.vel[alive], self.ids[alive], self.stamp[alive]
         predicted = pos + vel * np.clip(stamp - seen, 0, None)[:, None]
         cost = np.linalg.norm(positions[:, None] - predicted[None], axis=-1)     # (detections, tracks)
@@ -171,4 +181,14 @@ class Associator:
         self.vel = np.concatenate([vel[rest], new_vel])
         self.ids = np.concatenate([ids[rest], out])
         self.stamp = np.concatenate([seen[rest], np.full(len(positions), float(stamp))])
+        if len(self.ids) > self.max_tracks:
+            keep = np.sort(np.argsort(-self.stamp, kind="stable")[:self.max_tracks])
+            self.pos, self.vel, self.ids, self.stamp = self.pos[keep], self.vel[keep], self.ids[keep], self.stamp[keep]
         return out
+
+    def snapshot(self) -> tuple:
+        """The state :meth:`restore` goes back to (assign replaces the arrays, it never writes into them)."""
+        return self.pos, self.vel, self.ids, self.stamp, self.next_id
+
+    def restore(self, state: tuple) -> None:
+        self.pos, self.vel, self.ids, self.stamp, self.next_id = state

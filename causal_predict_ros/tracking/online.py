@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import PRED_FRAMES
+from ..errors import FrameError
 from ..sim.labels import categorise
 from ..sim.visibility import neighbour_sets
 from .history import MAX_COORDINATE, Associator, TrackHistory, check_frame
@@ -75,7 +76,7 @@ class OnlinePredictor:
         EffectsProcess), anything with ``predict(history, effects=True)``."""
         self.predictor, self.effects, self.limits = predictor, effects, limits
         self.effects_predictor = effects_predictor or predictor
-        self.associator = Associator()
+        self.associator = Associator(max_tracks=10 * limits.max_agents)
         self.history = history or TrackHistory(max_coordinate=limits.max_coordinate,
                                                max_tracks=10 * limits.max_agents)
 
@@ -92,10 +93,15 @@ class OnlinePredictor:
         keep = nearest(positions, centre, self.limits.max_agents)
         cut = len(keep) < len(positions)
         positions = positions[keep]
+        before = self.associator.snapshot()
         ids = self.associator.assign(stamp, positions) if anonymous else ids[keep]
         if robot is not None:
             ids, positions = np.append(ids, ROBOT_ID), np.vstack([positions, centre])
-        self.history.update(stamp, ids, positions)
+        try:
+            self.history.update(stamp, ids, positions)
+        except FrameError:
+            self.associator.restore(before)         # a refused frame leaves no trace in the association
+            raise
         ids, hist = self.history.window()
         return Window(stamp, ids, hist, centre, cut)
 

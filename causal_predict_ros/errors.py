@@ -51,3 +51,8 @@ class EffectsProcessError(CausalPredictError, RuntimeError):
 class DemoError(CausalPredictError, RuntimeError):
     """A node that ``causal-predict demo`` started exited early, published nothing in time or did not stop
     cleanly."""
+
+
+class BagError(CausalPredictError, ValueError):
+    """A bag that is missing, empty, truncated or not a bag, holds no track topic, or a type without a
+    definition; or an output that cannot be written."""

@@ -5,7 +5,7 @@ import argparse
 import sys
 
 from ..errors import CausalPredictError
-from . import demo, sim, train
+from . import bag, demo, sim, train
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -16,6 +16,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_parser(sub)
     train.add_parsers(sub)
     demo.add_parser(sub)
+    bag.add_parser(sub)
     return parser
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import AMBIGUOUS, DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, N_FRAMES, NON_CAUSAL
+from ..constants import AMBIGUOUS, DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, N_FRAMES, NO_LABEL, NON_CAUSAL
 from ..errors import DatasetError
 from ..files import read_npz, write_json, write_npz
 from . import filters
@@ -28,6 +28,9 @@ FORMAT_VERSION = 1
 SHARD_SIZE = 250
 SHARD_KEYS = ("positions", "velocities", "goals", "present", "leader", "trajectories", "neighbors",
               "cf_trajectories", "effects", "direct", "category")
+# What every dataset holds; a converted bag holds no simulator state, and labels only when it recorded them.
+REQUIRED_KEYS = ("present", "trajectories")
+SLOT_AXES = {"neighbors": (3,), "cf_trajectories": (2,), "effects": (2,), "direct": (2,), "category": (2,)}
 
 
 def shard_name(k: int) -> str:
@@ -188,11 +191,26 @@ def load(path: Path) -> dict:
     parts = []
     for f in files:
         arrays = read_npz(f, DatasetError, "a dataset shard")
-        missing = [k for k in SHARD_KEYS if k not in arrays]
+        missing = [k for k in REQUIRED_KEYS if k not in arrays]
         if missing:
             raise DatasetError(f"{f}: not a dataset shard (no {', '.join(missing)})")
-        parts.append({k: arrays[k] for k in SHARD_KEYS})
+        parts.append({k: arrays[k] for k in SHARD_KEYS if k in arrays})
+    keys = [k for k in SHARD_KEYS if k in parts[0]]
+    if any(sorted(p) != sorted(keys) for p in parts):
+        raise DatasetError(f"{path}: shards disagree on the arrays they hold")
     N = max(p["present"].shape[1] for p in parts)
-    if any(p["present"].shape[1] != N for p in parts):
-        raise DatasetError(f"{path}: shards disagree on the number of agent slots")
-    return {k: np.concatenate([p[k] for p in parts]) for k in SHARD_KEYS}
+    return {k: np.concatenate([_pad_slots(k, p[k], N) for p in parts]) for k in keys}
+
+
+def _pad_slots(key: str, a: np.ndarray, n: int) -> np.ndarray:
+    """A shard's array widened to n agent slots (a converted bag's shards differ in crowd size): the new
+    slots are empty (NaN, False, -1 or NO_LABEL, as each array marks an absent agent)."""
+    have = a.shape[1]
+    if have == n:
+        return a
+    fill = {"present": False, "neighbors": False, "direct": False, "leader": -1, "category": NO_LABEL}.get(key, np.nan)
+    pad = [(0, 0)] * a.ndim
+    pad[1] = (0, n - have)
+    for axis in SLOT_AXES.get(key, ()):      # the matrices [s, i, j] are slot x slot
+        pad[axis] = (0, n - have)
+    return np.pad(a, pad, constant_values=fill)

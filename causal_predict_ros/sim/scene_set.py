@@ -52,5 +52,5 @@ def load_scenes(path: Path, with_counterfactuals: bool = True) -> SceneSet:
             raise DatasetError(f"{manifest} is not valid JSON ({e})") from None
         removal = meta.get("removal") if isinstance(meta, dict) else None
     return SceneSet(past=traj[:, :, :OBS_FRAMES], future=traj[:, :, OBS_FRAMES:], present=data["present"],
-                    cf=data["cf_trajectories"] if with_counterfactuals else None, effects=data["effects"],
-                    category=data["category"], removal=removal)
+                    cf=data.get("cf_trajectories") if with_counterfactuals else None, effects=data.get("effects"),
+                    category=data.get("category"), removal=removal)

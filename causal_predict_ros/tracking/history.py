@@ -120,23 +120,30 @@ class TrackHistory:
     def window(self) -> tuple[np.ndarray, np.ndarray]:
         """ids (n,) of the newest frame's agents and their histories (n, 8, 2) on the 0.4 s grid ending at
         the newest stamp, NaN where not observed."""
-        n = len(self.newest_ids)
-        hist = np.full((n, OBS, 2), np.nan)
-        if n == 0:
-            return self.newest_ids.copy(), hist
+        if not len(self.newest_ids):
+            return self.newest_ids.copy(), np.full((0, OBS, 2), np.nan)
         assert self.newest is not None          # set by the frame that set newest_ids
-        grid = self.newest - GRID * np.arange(OBS - 1, -1, -1)
-        for row, i in enumerate(self.newest_ids.tolist()):
+        return self.newest_ids.copy(), self.resample(self.newest_ids, self.newest, OBS)
+
+    def resample(self, ids, end: float, steps: int) -> np.ndarray:
+        """Positions (n, steps, 2) of the tracks ``ids`` on the 0.4 s grid of ``steps`` points ending at
+        ``end``, by the rules above; NaN for an id without a track. ``window`` is this at the newest stamp;
+        ``bag convert`` asks for past grids too."""
+        out = np.full((len(ids), steps, 2), np.nan)
+        grid = end - GRID * np.arange(steps - 1, -1, -1)
+        for row, i in enumerate(np.asarray(ids).tolist()):
+            if i not in self.tracks:
+                continue
             s = np.array(self.tracks[i])                      # (k, 3): t, x, y
             t = s[:, 0]
             k = np.clip(np.searchsorted(t, grid), 1, max(len(t) - 1, 1))
             inside = (grid >= t[0] - 1e-6) & (grid <= t[-1] + 1e-6)
             if len(t) > 1:
                 inside &= (t[k] - t[k - 1]) <= self.max_gap + 1e-9
-            hist[row, :, 0] = np.interp(grid, t, s[:, 1])
-            hist[row, :, 1] = np.interp(grid, t, s[:, 2])
-            hist[row, ~inside] = np.nan
-        return self.newest_ids.copy(), hist
+            out[row, :, 0] = np.interp(grid, t, s[:, 1])
+            out[row, :, 1] = np.interp(grid, t, s[:, 2])
+            out[row, ~inside] = np.nan
+        return out
 
 
 class Associator:

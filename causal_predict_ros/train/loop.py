@@ -16,7 +16,7 @@ import torch
 
 from .. import distributed
 from ..constants import EGO, NON_CAUSAL_MAX, OBS_FRAMES
-from ..errors import ConfigError, ModelLoadError
+from ..errors import ConfigError, DatasetError, ModelLoadError
 from ..evaluation.metrics import evaluate
 from ..files import write_json
 from ..model import checkpoint
@@ -145,6 +145,12 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     if cfg.max_train_scenes:
         train = train.take(np.arange(min(cfg.max_train_scenes, len(train))))
     val = load_scenes(Path(cfg.val_data))
+    if cfg.select_on == "ace" and (val.cf is None or val.effects is None):
+        raise DatasetError(f"{cfg.val_data}: no causal labels to select on ACE; use select_on: ade")
+    if cfg.method != "baseline" and (train.cf is None or train.effects is None):
+        # A converted bag without ground truth has tracks only: enough for the prediction loss alone.
+        raise DatasetError(f"{cfg.train_data}: no causal labels (a converted bag without ground truth?); "
+                           f"method {cfg.method} needs them, baseline does not")
     model = Forecaster(cfg.model)
     if cfg.init:
         init_model, _ = checkpoint.load(Path(cfg.init))
@@ -224,8 +230,9 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
                                                       "best": best})
             if cfg.keep_epochs:
                 checkpoint.save(out / f"epoch_{epoch + 1}.pt", model, meta)     # a learning curve to test
-            print(f"epoch {epoch + 1}: val ADE {metrics['ade']:.3f} FDE {metrics['fde']:.3f} "
-                  f"ACE {metrics['ace']:.4f} ({epoch_s:.0f} s)", flush=True)
+            ace = "" if metrics["ace"] is None else f" ACE {metrics['ace']:.4f}"     # None: data without labels
+            print(f"epoch {epoch + 1}: val ADE {metrics['ade']:.3f} FDE {metrics['fde']:.3f}{ace} ({epoch_s:.0f} s)",
+                  flush=True)
     finally:
         if log_file:
             log_file.close()

@@ -1,0 +1,157 @@
+"""bag convert: every track format and both storages give the same windows, labels come from the
+recorded ground truth, the output trains and evaluates, and bad input is one line with nothing left."""
+import json
+
+import numpy as np
+import pytest
+
+from bag_formats import FORMATS, typestore, write_crowd
+from causal_predict_ros.bags.convert import convert
+from causal_predict_ros.bags.evaluate import evaluate
+from causal_predict_ros.io import crowd, table
+from causal_predict_ros.sim.scene_set import load_scenes
+from helpers import run_cli
+
+T0 = 1000.0
+
+
+def crowd_frames(seconds=20.0, hz=10.0, n=6):
+    """n walkers at hz; walker 3 leaves after 12 s, walker 7 arrives at 5 s."""
+    frames = []
+    for k in range(int(seconds * hz)):
+        t = T0 + k / hz
+        ids = np.arange(1, n + 2)
+        pos = np.stack([np.arange(n + 1) * 1.5 + 0.8 * (t - T0), np.sin(0.3 * (t - T0) + np.arange(n + 1))], -1)
+        keep = ~(((ids == 3) & (t - T0 > 12)) | ((ids == n + 1) & (t - T0 < 5)))
+        frames.append((t, ids[keep], pos[keep]))
+    return frames
+
+
+def _trajectories(folder):
+    s = load_scenes(folder)
+    return np.concatenate([s.past, s.future], 2), s
+
+
+SCORES = ("scored", "ade", "fde", "cv_ade", "cv_fde")
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ref")
+    write_crowd(folder / "bag", "sensor_msgs/msg/PointCloud2", crowd_frames())
+    stats = convert(folder / "bag", folder / "data", progress=False)
+    return _trajectories(folder / "data")[0], stats, evaluate(folder / "bag", "synthetic_ranking", progress=False)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_every_format_and_storage_gives_the_same_windows(tmp_path, reference, fmt, storage):
+    ref, ref_stats, ref_scores = reference
+    write_crowd(tmp_path / "bag", fmt, crowd_frames(), storage=storage, jitter_s=0.03, seed=len(fmt))
+    stats = convert(tmp_path / "bag", tmp_path / "data", progress=False)
+    scores = evaluate(tmp_path / "bag", "synthetic_ranking", progress=False)
+    assert ref_scores["scored"] > 50
+    for key in SCORES:
+        assert scores[key] == pytest.approx(ref_scores[key], abs=1e-5), key
+    traj, scenes = _trajectories(tmp_path / "data")
+    assert stats["format"] == fmt.split("#")[0] and stats["topic"] == "/crowd/tracks"
+    assert (stats["windows"], stats["scenes"], stats["agents"]) == (ref_stats["windows"], ref_stats["scenes"], 7)
+    np.testing.assert_allclose(traj, ref, atol=1e-5)            # NaN where unobserved, in the same places
+    assert scenes.effects is None and scenes.cf is None          # no ground truth in this bag
+
+
+def test_windows_resample_the_tracks_onto_the_grid(reference):
+    traj, stats, _ = reference
+    assert stats["time_span"][0] == pytest.approx(T0) and stats["duration_s"] == pytest.approx(19.9)
+    assert traj.shape[1:] == (7, 20, 2) and np.isfinite(traj[:, 0]).all()     # the ego, complete
+    first = traj[0, 0]                                            # ego 1 (slot order: the window's ids)
+    t = T0 + 0.4 * np.arange(20)
+    np.testing.assert_allclose(first[:, 0], 0.8 * (t - T0), atol=1e-5)
+    # walker 3 leaves at 12 s: windows past it hold it NaN after, never an invented position
+    assert np.isnan(traj).any() and stats["windows"] == int((19.9 - 19 * 0.4) / 0.4) + 1
+
+
+def _ground_truth(frames):
+    """An effect table every 0.4 s: effect of j on i = 0.01 * (10 i + j), category by that size."""
+    store = typestore()
+    T = store.types
+    out = []
+    for t, ids, pos in frames:
+        if round((t - T0) * 10) % 4:
+            continue
+        i, j = np.meshgrid(ids, ids, indexing="ij")
+        eff = 0.01 * (10 * i + j).astype(float)
+        np.fill_diagonal(eff, np.nan)
+        cat = np.where(eff >= 0.1, 2, 1).astype(np.uint8)
+        sec = int(np.floor(t))
+        header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+            sec=sec, nanosec=int(round((t - sec) * 1e9))), frame_id="map")
+        cols = crowd.effect_columns(ids, pos, eff, cat)
+        msg = table.to_message(table.pack(table.EFFECTS, cols), T["sensor_msgs/msg/PointCloud2"],
+                               T["sensor_msgs/msg/PointField"], header, data=lambda b: np.frombuffer(b, np.uint8))
+        out.append(("/crowd/causal_effects_gt", "sensor_msgs/msg/PointCloud2", t, msg))
+    return out
+
+
+def test_recorded_ground_truth_labels_the_windows(tmp_path):
+    frames = crowd_frames()
+    write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", frames, extra=_ground_truth(frames))
+    stats = convert(tmp_path / "bag", tmp_path / "data", progress=False)
+    assert stats["labelled"]
+    traj, scenes = _trajectories(tmp_path / "data")
+    ids = np.load(sorted((tmp_path / "data").glob("shard_*.npz"))[0])["ids"]
+    s = 0
+    here = np.flatnonzero(np.isfinite(traj[s, :, 7]).all(-1))     # at the last observed point: in the table
+    assert len(here) >= 5 and not np.isfinite(scenes.effects[s, :, ~np.isin(np.arange(7), here)]).any()
+    for a in here:
+        for b in here:
+            if a != b:
+                assert scenes.effects[s, a, b] == pytest.approx(0.01 * (10 * ids[s, a] + ids[s, b]), abs=1e-6)
+    assert np.isnan(np.diag(scenes.effects[s])).all()
+    # the counterfactual pasts: the factual past without each agent
+    assert np.isnan(scenes.cf[s, 1, 1]).all() and np.allclose(scenes.cf[s, 1, 0, :8], traj[s, 0, :8])
+    assert json.loads((tmp_path / "data" / "manifest.json").read_text())["removal"] == "present"
+
+
+def test_a_converted_bag_evaluates_and_trains_with_the_prediction_loss(tmp_path, reference):
+    write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", crowd_frames())
+    assert run_cli("bag", "convert", tmp_path / "bag", "--out", tmp_path / "data", "--quiet").returncode == 0
+    r = run_cli("eval", "--model", "synthetic_ranking", "--data", tmp_path / "data", "--json", tmp_path / "e.json")
+    assert r.returncode == 0, r.stderr
+    metrics = json.loads((tmp_path / "e.json").read_text())
+    assert metrics["ade"] > 0 and metrics["ace"] is None and metrics["ace_dc"] is None
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(f"method: baseline\ntrain_data: {tmp_path / 'data'}\nval_data: {tmp_path / 'data'}\n"
+                   "epochs: 1\nbatch_size: 8\nthreads: 1\n")
+    r = run_cli("train", "--config", cfg, "--out", tmp_path / "run", "--quiet",
+                "--set", 'model={"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}')
+    assert r.returncode == 0, r.stderr[-2000:]
+    cfg.write_text(cfg.read_text().replace("baseline", "ranking"))
+    r = run_cli("train", "--config", cfg, "--out", tmp_path / "run2", "--quiet")
+    assert r.returncode == 2 and "no causal labels" in r.stderr
+
+
+@pytest.mark.parametrize("case", ["missing", "empty", "not_a_bag", "truncated", "no_tracks", "exists", "unwritable"])
+def test_bad_input_is_one_line_and_leaves_nothing(tmp_path, case):
+    bag, out = tmp_path / "bag", tmp_path / "out"
+    if case == "empty":
+        bag.mkdir()
+    elif case == "not_a_bag":
+        bag.mkdir()
+        (bag / "metadata.yaml").write_text("this: is not a bag\n")
+    elif case in ("truncated", "no_tracks", "exists", "unwritable"):
+        frames = crowd_frames(seconds=12)
+        write_crowd(bag, "sensor_msgs/msg/PointCloud2", frames, topic="/camera/points" if case == "no_tracks" else
+                    "/crowd/tracks")
+        if case == "truncated":
+            data = next(bag.glob("*.mcap"))
+            data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+        if case == "exists":
+            out.mkdir()
+        if case == "unwritable":
+            out = tmp_path / "no" / "such" / "folder"
+    r = run_cli("bag", "convert", bag, "--out", out, "--quiet")
+    assert r.returncode == 2, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("causal-predict: error:"), r.stderr
+    assert not out.exists() or case == "exists"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]     # no temporary folder left

@@ -155,3 +155,27 @@ def test_bad_input_is_one_line_and_leaves_nothing(tmp_path, case):
     assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("causal-predict: error:"), r.stderr
     assert not out.exists() or case == "exists"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]     # no temporary folder left
+
+
+def test_malformed_messages_in_a_good_bag_are_skipped_and_counted(tmp_path, reference):
+    _, ref_stats, _ = reference
+    store = typestore()
+    T = store.types
+    header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=1005, nanosec=50_000_000),
+                                      frame_id="map")
+    broken = T["sensor_msgs/msg/PointCloud2"](header=header, height=1, width=3, fields=[], is_bigendian=False,
+                                              point_step=24, row_step=72, data=np.zeros(10, np.uint8), is_dense=True)
+    write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", crowd_frames(),
+                extra=[("/crowd/tracks", "sensor_msgs/msg/PointCloud2", 1005.05, broken)])
+    stats = convert(tmp_path / "bag", tmp_path / "data", progress=False)
+    assert stats["malformed_messages"] == 1 and stats["windows"] == ref_stats["windows"]
+
+
+def test_a_type_the_bag_does_not_define_is_one_line(tmp_path):
+    from causal_predict_ros.bags.bagio import write_bag
+    with write_bag(tmp_path / "bag") as writer:
+        conn = writer.add_connection("/people", "pedsim_msgs/msg/AgentStates", msgdef="", rihs01="RIHS01_" + "0" * 64)
+        writer.write(conn, 1, b"\x00\x01\x00\x00")
+    r = run_cli("bag", "convert", tmp_path / "bag", "--out", tmp_path / "out", "--topic", "/people")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (tmp_path / "out").exists()

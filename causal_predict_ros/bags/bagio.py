@@ -15,9 +15,11 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.interfaces import Connection
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 from rosbags.typesys.base import Nodetype
@@ -61,7 +63,7 @@ def open_bag(path) -> Iterator[AnyReader]:
         reader.close()
 
 
-def messages(reader: AnyReader, connections) -> Iterator[tuple[object, int, object]]:
+def messages(reader: AnyReader, connections) -> Iterator[tuple[Connection, int, Any]]:
     """(connection, receive time ns, message) in receive order; a message that does not decode raises
     BagError naming its topic (a truncated or corrupt bag). No connections: no messages (rosbags would
     read every topic)."""
@@ -76,7 +78,7 @@ def messages(reader: AnyReader, connections) -> Iterator[tuple[object, int, obje
         raise BagError(f"cannot read the bag's messages ({type(e).__name__}: {_first_line(e)})") from None
 
 
-def raw_messages(reader: AnyReader, connections) -> Iterator[tuple[object, int, bytes]]:
+def raw_messages(reader: AnyReader, connections) -> Iterator[tuple[Connection, int, bytes]]:
     """(connection, receive time ns, serialized message as recorded) in receive order, for a player that
     publishes the bytes as they are; BagError for a damaged bag, as :func:`messages`."""
     try:

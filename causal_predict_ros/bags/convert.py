@@ -36,7 +36,7 @@ def stamp_of(header) -> float:
 class GroundTruth:
     """The ground-truth effect tables heard so far, by stamp, for the windows still waiting for them."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.by_stamp: dict[int, dict] = {}
 
     def add(self, msg) -> None:
@@ -85,10 +85,14 @@ def pack_shard(scenes: list[dict]) -> dict:
     n = max(len(s["present"]) for s in scenes)
     out = {}
     for key, (fill, slot_axes) in FILLS.items():
-        if key in scenes[0]:
-            out[key] = np.stack([np.pad(s[key], [(0, n - len(s["present"])) if axis < slot_axes else (0, 0)
-                                                 for axis in range(s[key].ndim)], constant_values=fill)
-                                 for s in scenes])
+        if key not in scenes[0]:
+            continue
+        first = scenes[0][key]
+        a = np.full((len(scenes),) + (n,) * slot_axes + first.shape[slot_axes:], fill, first.dtype)
+        for row, s in enumerate(scenes):
+            k = len(s["present"])
+            a[(row,) + (slice(0, k),) * slot_axes] = s[key]
+        out[key] = a
     return out
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -12,7 +13,8 @@ from . import bagio, formats
 
 def summary(bag) -> dict:
     with bagio.open_bag(bag) as reader:
-        topics = [{"topic": c.topic, "type": c.msgtype, "messages": c.msgcount} for c in reader.connections]
+        topics: list[dict[str, Any]] = [{"topic": c.topic, "type": c.msgtype, "messages": c.msgcount}
+                                        for c in reader.connections]
         start, end = reader.start_time, reader.end_time
         track = formats.track_connection(reader.connections)
         out = {"bag": str(bag), "storage": bagio.storage_of(bag),

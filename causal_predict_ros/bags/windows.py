@@ -47,7 +47,7 @@ class WindowBuilder:
         """One frame; the windows it completes. A refused frame (the node would refuse it too) is counted."""
         resets = self.online.history.resets
         try:
-            self.online.add(stamp, ids, positions)
+            self.online.update(stamp, ids, positions)
         except FrameError:
             self.refused += 1
             return []

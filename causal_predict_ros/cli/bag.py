@@ -45,7 +45,9 @@ def add_parser(sub) -> None:
     play.add_argument("--topics", nargs="+", help="topics to play (default: all)")
     play.set_defaults(run=_lazy("..nodes.bag_player"))
 
-    eth = s.add_parser("from-ethucy", help="an ETH-UCY scene file as a bag of crowd/tracks")
+    eth = s.add_parser("from-ethucy", help="an ETH-UCY scene file as a bag of crowd/tracks",
+                       description="Stamps are the annotation times (frame id x 0.04 s) + 1000 s: ROS time 0 means "
+                                   "unset to use_sim_time.")
     eth.add_argument("file", type=Path, help="ETH-UCY text file (frame, pedestrian, x, y per row)")
     eth.add_argument("--out", required=True, type=Path, help="bag folder to create")
     eth.add_argument("--rate-hz", type=float, help="resample to this rate (default: 2.5 Hz as annotated)")

@@ -132,11 +132,12 @@ class TrackHistory:
         out = np.full((len(ids), steps, 2), np.nan)
         grid = end - GRID * np.arange(steps - 1, -1, -1)
         for row, i in enumerate(np.asarray(ids).tolist()):
-            if i not in self.tracks:
-                continue
-            s = np.array(self.tracks[i])                      # (k, 3): t, x, y
+            track = self.tracks.get(i)
+            if track is None or track[0][0] > grid[-1] + 1e-6 or track[-1][0] < grid[0] - 1e-6:
+                continue                                      # no sample within the grid's span
+            s = np.array(track)                               # (k, 3): t, x, y
             t = s[:, 0]
-            k = np.clip(np.searchsorted(t, grid), 1, max(len(t) - 1, 1))
+            k = np.minimum(np.maximum(np.searchsorted(t, grid), 1), max(len(t) - 1, 1))
             inside = (grid >= t[0] - 1e-6) & (grid <= t[-1] + 1e-6)
             if len(t) > 1:
                 inside &= (t[k] - t[k - 1]) <= self.max_gap + 1e-9

@@ -85,6 +85,13 @@ class OnlinePredictor:
 
         ``ids`` None: anonymous detections, given ids by nearest-neighbour association. ``robot``
         (x, y): the robot joins the frame as agent ROBOT_ID and is the centre a large frame is cut around."""
+        centre, cut = self.update(stamp, ids, positions, robot)
+        ids, hist = self.history.window()
+        return Window(stamp, ids, hist, centre, cut)
+
+    def update(self, stamp: float, ids, positions, robot=None) -> tuple[np.ndarray, bool]:
+        """:meth:`add` without building the window (bag convert reads the histories its own way); returns
+        the centre and whether the frame was cut."""
         anonymous = ids is None
         positions = np.asarray(positions, np.float64)
         ids, positions = check_frame(np.arange(len(positions)) if anonymous else ids, positions,
@@ -102,8 +109,7 @@ class OnlinePredictor:
         except FrameError:
             self.associator.restore(before)         # a refused frame leaves no trace in the association
             raise
-        ids, hist = self.history.window()
-        return Window(stamp, ids, hist, centre, cut)
+        return centre, cut
 
     def forecast(self, window: Window) -> FrameResult:
         """Forecasts only (one forward pass): what a planner needs first."""

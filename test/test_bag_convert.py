@@ -72,7 +72,7 @@ def test_windows_resample_the_tracks_onto_the_grid(reference):
 
 
 def _ground_truth(frames):
-    """An effect table every 0.4 s: effect of j on i = 0.01 * (10 i + j), category by that size."""
+    """An effect table every 0.4 s: effect of j on i = 0.1 j + 0.01 i, category by that size."""
     store = typestore()
     T = store.types
     out = []
@@ -80,7 +80,7 @@ def _ground_truth(frames):
         if round((t - T0) * 10) % 4:
             continue
         i, j = np.meshgrid(ids, ids, indexing="ij")
-        eff = 0.01 * (10 * i + j).astype(float)
+        eff = (0.1 * j + 0.01 * i).astype(float)
         np.fill_diagonal(eff, np.nan)
         cat = np.where(eff >= 0.1, 2, 1).astype(np.uint8)
         sec = int(np.floor(t))
@@ -106,11 +106,21 @@ def test_recorded_ground_truth_labels_the_windows(tmp_path):
     for a in here:
         for b in here:
             if a != b:
-                assert scenes.effects[s, a, b] == pytest.approx(0.01 * (10 * ids[s, a] + ids[s, b]), abs=1e-6)
+                assert scenes.effects[s, a, b] == pytest.approx(0.1 * ids[s, b] + 0.01 * ids[s, a], abs=1e-6)
     assert np.isnan(np.diag(scenes.effects[s])).all()
     # the counterfactual pasts: the factual past without each agent
     assert np.isnan(scenes.cf[s, 1, 1]).all() and np.allclose(scenes.cf[s, 1, 0, :8], traj[s, 0, :8])
     assert json.loads((tmp_path / "data" / "manifest.json").read_text())["removal"] == "present"
+    # and a regulariser trains on them
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(f"method: ranking\ntrain_data: {tmp_path / 'data'}\nval_data: {tmp_path / 'data'}\n"
+                   "epochs: 1\nbatch_size: 8\nthreads: 1\n")
+    r = run_cli("train", "--config", cfg, "--out", tmp_path / "run", "--quiet",
+                "--set", 'model={"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}')
+    assert r.returncode == 0, r.stderr[-2000:]
+    with open(tmp_path / "run" / "metrics.csv") as f:
+        row = f.read().splitlines()[1].split(",")
+    assert float(row[3]) > 0                              # reg_loss: ranking pairs were found and scored
 
 
 def test_a_converted_bag_evaluates_and_trains_with_the_prediction_loss(tmp_path, reference):

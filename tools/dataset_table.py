@@ -5,8 +5,8 @@
 """
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 from pathlib import Path
 
 # The paper's dataset table (appendix), per scene: non-causal, direct causal, indirect causal, total agents.
@@ -48,4 +48,6 @@ def main(folders):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("folders", nargs="+", help="dataset folders with a stats.json each")
+    main(ap.parse_args().folders)

@@ -6,8 +6,8 @@ The card's metrics are read from the run's evaluations in docs/results/ (tools/r
 """
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 from pathlib import Path
 
 from causal_predict_ros.model import checkpoint
@@ -64,4 +64,8 @@ models come later). Forecasts are deterministic (one mode).
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]), Path(sys.argv[2]))
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path, help="training run folder (its best.pt is shipped)")
+    ap.add_argument("target", type=Path, help="models/<name> (without suffix): .pt and .md are written")
+    args = ap.parse_args()
+    main(args.run, args.target)

@@ -68,16 +68,17 @@ def test_windows_resample_the_tracks_onto_the_grid(reference):
     t = T0 + 0.4 * np.arange(20)
     np.testing.assert_allclose(first[:, 0], 0.8 * (t - T0), atol=1e-5)
     # walker 3 leaves at 12 s: windows past it hold it NaN after, never an invented position
-    assert np.isnan(traj).any() and stats["windows"] == int((19.9 - 19 * 0.4) / 0.4) + 1
+    # a grid point is read once the frames up to max_gap (1 s) after it are in
+    assert np.isnan(traj).any() and stats["windows"] == int((19.9 - 1.0 - 19 * 0.4) / 0.4 + 1e-9) + 1
 
 
-def _ground_truth(frames):
+def _ground_truth(frames, delay=0.0, offset=0.0):
     """An effect table every 0.4 s: effect of j on i = 0.1 j + 0.01 i, category by that size."""
     store = typestore()
     T = store.types
     out = []
     for t, ids, pos in frames:
-        if round((t - T0) * 10) % 4:
+        if round((t - T0 - offset) * 10) % 4:
             continue
         i, j = np.meshgrid(ids, ids, indexing="ij")
         eff = (0.1 * j + 0.01 * i).astype(float)
@@ -89,7 +90,7 @@ def _ground_truth(frames):
         cols = crowd.effect_columns(ids, pos, eff, cat)
         msg = table.to_message(table.pack(table.EFFECTS, cols), T["sensor_msgs/msg/PointCloud2"],
                                T["sensor_msgs/msg/PointField"], header, data=lambda b: np.frombuffer(b, np.uint8))
-        out.append(("/crowd/causal_effects_gt", "sensor_msgs/msg/PointCloud2", t, msg))
+        out.append(("/crowd/causal_effects_gt", "sensor_msgs/msg/PointCloud2", t + delay, msg))
     return out
 
 
@@ -189,3 +190,30 @@ def test_a_type_the_bag_does_not_define_is_one_line(tmp_path):
     r = run_cli("bag", "convert", tmp_path / "bag", "--out", tmp_path / "out", "--topic", "/people")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("offset, delay", [(0.1, 0.0), (0.3, 0.0), (0.0, 5.0)])
+def test_windows_lie_on_the_ground_truths_grid_and_wait_for_late_labels(tmp_path, offset, delay):
+    """Labels every 0.4 s starting off the first frame (a recording started between two labels), or
+    received seconds after their stamp (the simulator labels in a worker): every window is labelled."""
+    frames = crowd_frames()
+    write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", frames,
+                extra=_ground_truth(frames, delay=delay, offset=offset))
+    stats = convert(tmp_path / "bag", tmp_path / "data", progress=False)
+    assert stats["windows"] > 20 and stats["labelled_windows"] == stats["windows"]
+    stamps = np.load(sorted((tmp_path / "data").glob("shard_*.npz"))[0])["stamp"]
+    np.testing.assert_allclose((stamps - T0 - offset) / 0.4, np.round((stamps - T0 - offset) / 0.4), atol=1e-6)
+
+
+def test_an_agent_that_leaves_keeps_its_observed_future(tmp_path):
+    write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", crowd_frames())
+    convert(tmp_path / "bag", tmp_path / "data", progress=False)
+    shard = np.load(sorted((tmp_path / "data").glob("shard_*.npz"))[0])
+    checked = 0
+    for s in np.flatnonzero((shard["stamp"] > T0 + 8) & (shard["stamp"] < T0 + 11.5)):
+        row = list(shard["ids"][s]).index(3)                     # walker 3 leaves after 12 s
+        times = shard["stamp"][s] + 0.4 * np.arange(-7, 13)
+        seen = np.isfinite(shard["trajectories"][s, row]).all(-1)
+        np.testing.assert_array_equal(seen, times <= T0 + 12 + 1e-6)
+        checked += 1
+    assert checked > 5

@@ -59,7 +59,10 @@ def scenes_of(window: Window, truth: dict | None) -> list[dict]:
     for ego in complete:
         order = np.r_[ego, np.delete(np.arange(len(window.ids)), ego)]
         ids, traj = window.ids[order], window.trajectories[order].astype(np.float32)
-        scene = {"trajectories": traj, "present": np.ones(len(ids), bool), "ids": ids}
+        # An agent seen only in the future part is kept for its track, but is no agent of the scene: the
+        # model never saw it, so it is neither a prediction target nor a counterfactual removal.
+        scene = {"trajectories": traj, "present": np.isfinite(traj[:, :OBS_FRAMES]).all(-1).any(-1), "ids": ids,
+                 "stamp": np.float64(window.end_of_past)}
         if truth is not None:
             n = len(ids)
             effects, category = np.full((n, n), np.nan, np.float32), np.full((n, n), NO_LABEL, np.uint8)
@@ -76,8 +79,8 @@ def scenes_of(window: Window, truth: dict | None) -> list[dict]:
 
 
 # How each array of a scene marks an empty slot, and how many of its leading axes are agent slots.
-FILLS = {"trajectories": (np.nan, 1), "present": (False, 1), "ids": (-1, 1), "effects": (np.nan, 2),
-         "category": (NO_LABEL, 2), "direct": (False, 2), "cf_trajectories": (np.nan, 2)}
+FILLS = {"stamp": (np.nan, 0), "trajectories": (np.nan, 1), "present": (False, 1), "ids": (-1, 1),
+         "effects": (np.nan, 2), "category": (NO_LABEL, 2), "direct": (False, 2), "cf_trajectories": (np.nan, 2)}
 
 
 def pack_shard(scenes: list[dict]) -> dict:
@@ -127,19 +130,40 @@ def convert(bag: Path, out: Path, topic: str | None = None, stride: int = 1, pro
     return stats
 
 
+LABEL_WAIT = 60.0   # s of tracks a window waits for its ground truth (labelled in a worker, it comes late)
+
+
 def _convert(reader, track, gt, folder: Path, stride: int, progress: bool) -> dict:
     from tqdm import tqdm
-    builder, truth = WindowBuilder(stride), GroundTruth()
-    pending: list[dict] = []
-    counts = {"windows": 0, "scenes": 0, "shards": 0, "malformed_messages": 0}
+    # Ground truth labels the points of one 0.4 s grid: the windows are laid on that grid.
+    phase = next((stamp_of(m.header) for _, _, m in bagio.messages(reader, gt)), None) if gt else None
+    builder, truth = WindowBuilder(stride, phase=phase), GroundTruth()
+    pending: list[dict] = []                  # scenes of the shard being filled
+    waiting: list = []                        # windows whose ground truth may still come
+    counts = {"windows": 0, "labelled_windows": 0, "scenes": 0, "shards": 0, "malformed_messages": 0}
     agents: set[int] = set()
     span = [np.inf, -np.inf]
+    newest_truth = -np.inf
 
     def flush(final: bool = False) -> None:
         while len(pending) >= SHARD_SIZE or (final and pending):
             chunk, pending[:] = pending[:SHARD_SIZE], pending[SHARD_SIZE:]
             write_npz(folder / shard_name(counts["shards"]), pack_shard(chunk))
             counts["shards"] += 1
+
+    def release(now: float, final: bool = False) -> None:
+        while waiting and (final or not gt or waiting[0].end_of_past <= newest_truth + 0.05
+                           or waiting[0].end_of_past < now - LABEL_WAIT):
+            window = waiting.pop(0)
+            labels = truth.at(window.end_of_past) if gt else None
+            # A window whose ground truth is missing keeps its scenes, unlabelled (NaN, NO_LABEL).
+            scenes = scenes_of(window, (labels or {}) if gt else None)
+            counts["windows"] += bool(scenes)
+            counts["labelled_windows"] += bool(scenes) and labels is not None
+            counts["scenes"] += len(scenes)
+            pending.extend(scenes)
+            truth.forget_before(window.end_of_past)
+        flush(final)
 
     total = sum(c.msgcount for c in [track, *gt])
     bar = tqdm(total=total, desc="bag convert", unit="msg", disable=not progress, file=sys.stderr)
@@ -148,8 +172,10 @@ def _convert(reader, track, gt, folder: Path, stride: int, progress: bool) -> di
         if conn.topic == bagio.GROUND_TRUTH_TOPIC and conn is not track:
             try:
                 truth.add(msg)
+                newest_truth = max(newest_truth, stamp_of(msg.header))
             except TableError:
                 counts["malformed_messages"] += 1
+            release(builder.online.history.newest or -np.inf)
             continue
         try:
             header, ids, pos = formats.read_frame(conn.msgtype, msg)
@@ -157,26 +183,20 @@ def _convert(reader, track, gt, folder: Path, stride: int, progress: bool) -> di
             counts["malformed_messages"] += 1
             continue
         stamp = stamp_of(header)
-        done = builder.add(stamp, ids, pos)
-        if builder.accepted and np.isfinite(stamp):
+        accepted = builder.accepted
+        waiting.extend(builder.add(stamp, ids, pos))
+        if builder.accepted > accepted:
             span = [min(span[0], stamp), max(span[1], stamp)]
             agents.update(builder.online.history.newest_ids.tolist())
-        for window in done:
-            # A window whose ground truth is missing keeps its scenes, unlabelled (NaN, NO_LABEL).
-            scenes = scenes_of(window, (truth.at(window.end_of_past) or {}) if gt else None)
-            counts["windows"] += bool(scenes)
-            counts["scenes"] += len(scenes)
-            pending.extend(scenes)
-            truth.forget_before(window.end_of_past)
-        flush()
+        release(stamp)
     bar.close()
-    flush(final=True)
+    release(np.inf, final=True)
     if not counts["scenes"]:
         raise BagError(f"topic {track.topic}: no window with an agent tracked for 8 s "
                        f"({builder.accepted} frames accepted, {builder.refused} refused)")
     return {**counts, "agents": len(agents), "frames": builder.accepted + builder.refused,
             "frames_refused": builder.refused, "time_span": span, "duration_s": span[1] - span[0],
-            "labelled": bool(gt), "stride": stride}
+            "labelled": counts["labelled_windows"] > 0, "stride": stride}
 
 
 def run(args) -> int:

@@ -85,7 +85,7 @@ def read_frame(msgtype: str, msg):
     """(header, ids or None, positions) of a tracks message; TableError when it is malformed."""
     try:
         return READERS[msgtype](msg)
-    except (AttributeError, TypeError, IndexError) as e:    # a definition without the fields we read
+    except (AttributeError, TypeError, IndexError, OverflowError) as e:   # missing fields; uint64 ids past int64
         raise TableError(f"{msgtype} message without the expected fields ({e})") from None
 
 

@@ -17,10 +17,10 @@ def summary(bag) -> dict:
                                         for c in reader.connections]
         start, end = reader.start_time, reader.end_time
         track = formats.track_connection(reader.connections)
-        out = {"bag": str(bag), "storage": bagio.storage_of(bag),
-               "messages": sum(t["messages"] for t in topics), "topics": topics,
-               "start_s": start * 1e-9 if topics else None, "end_s": end * 1e-9 if topics else None,
-               "duration_s": (end - start) * 1e-9 if topics else 0.0, "track_topic": None, "track_format": None,
+        count = sum(t["messages"] for t in topics)
+        out = {"bag": str(bag), "storage": bagio.storage_of(bag), "messages": count, "topics": topics,
+               "start_s": start * 1e-9 if count else None, "end_s": end * 1e-9 if count else None,
+               "duration_s": (end - start) * 1e-9 if count else 0.0, "track_topic": None, "track_format": None,
                "agents": None, "malformed_track_messages": 0}
         if track is None:
             return out
@@ -48,7 +48,7 @@ def run(args) -> int:
         write_json(args.json, info)
     width = max([len(t["topic"]) for t in info["topics"]] + [5])
     print(f"bag:       {info['bag']} ({info['storage']})")
-    if info["topics"]:
+    if info["messages"]:
         print(f"duration:  {info['duration_s']:.3f} s, from {info['start_s']:.3f} to {info['end_s']:.3f} s")
     print(f"messages:  {info['messages']}")
     for t in info["topics"]:

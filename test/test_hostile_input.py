@@ -236,3 +236,9 @@ def test_the_association_remembers_at_most_max_tracks():
     for k in range(40):                                   # 5 new people every frame, far apart
         online.add(0.02 * k, None, rng.uniform(-1000, 1000, (5, 2)))
     assert len(online.associator.ids) == 50
+
+
+def test_a_marker_array_takes_the_stamp_of_its_first_add_marker():
+    delete_all = SimpleNamespace(id=0, action=3, pose=None, header=SimpleNamespace(frame_id="map", stamp=0))
+    header, ids, pos = crowd.read_marker_tracks(SimpleNamespace(markers=[delete_all, _marker(4, 1.0, 2.0)]))
+    assert header is not delete_all.header and ids.tolist() == [4] and pos.tolist() == [[1.0, 2.0]]

@@ -33,14 +33,15 @@ def read_tracks(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def read_marker_tracks(msg) -> tuple[object, np.ndarray, np.ndarray]:
-    """A MarkerArray of tracks (marker id = agent id, pose = position): the first marker's header, ids (n,)
-    and positions (n, 2) of the ADD markers. TableError for an array without markers."""
+    """A MarkerArray of tracks (marker id = agent id, pose = position): the header of the first ADD marker
+    (publishers often lead with a DELETEALL marker whose stamp is zero), ids (n,) and positions (n, 2) of
+    the ADD markers. TableError for an array without markers."""
     if not msg.markers:
         raise TableError("empty MarkerArray: no header to take the stamp from")
     adds = [m for m in msg.markers if m.action == MARKER_ADD]
     ids = np.array([m.id for m in adds], np.int64)
     pos = np.array([[m.pose.position.x, m.pose.position.y] for m in adds], np.float64).reshape(-1, 2)
-    return msg.markers[0].header, ids, pos
+    return (adds[0] if adds else msg.markers[0]).header, ids, pos
 
 
 def read_poses(msg) -> np.ndarray:

@@ -217,3 +217,22 @@ def test_an_agent_that_leaves_keeps_its_observed_future(tmp_path):
         np.testing.assert_array_equal(seen, times <= T0 + 12 + 1e-6)
         checked += 1
     assert checked > 5
+
+
+def test_sigterm_in_the_middle_of_a_convert_leaves_nothing(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+    bag = Path(__file__).resolve().parents[1] / "bags" / "zara1_test"
+    proc = subprocess.Popen([sys.executable, "-m", "causal_predict_ros", "bag", "convert", str(bag), "--out",
+                             str(tmp_path / "out"), "--quiet"], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not any(p.name.startswith(".out.") for p in tmp_path.iterdir()):
+        assert proc.poll() is None and time.monotonic() < deadline, "the convert never started writing"
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert list(tmp_path.iterdir()) == []

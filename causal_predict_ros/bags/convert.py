@@ -55,6 +55,13 @@ class GroundTruth:
 def scenes_of(window: Window, truth: dict | None) -> list[dict]:
     """One scene per agent observed at every grid point of the window, that agent in slot 0."""
     complete = np.flatnonzero(np.isfinite(window.trajectories).all((-1, -2)))
+    if truth is not None:                    # the window's effect matrix, once; each scene reorders it
+        n = len(window.ids)
+        all_effects, all_category = np.full((n, n), np.nan, np.float32), np.full((n, n), NO_LABEL, np.uint8)
+        row = {int(i): r for r, i in enumerate(window.ids)}
+        for (a, b), (effect, category) in truth.items():
+            if a in row and b in row and a != b:
+                all_effects[row[a], row[b]], all_category[row[a], row[b]] = effect, category
     out = []
     for ego in complete:
         order = np.r_[ego, np.delete(np.arange(len(window.ids)), ego)]
@@ -65,11 +72,7 @@ def scenes_of(window: Window, truth: dict | None) -> list[dict]:
                  "stamp": np.float64(window.end_of_past)}
         if truth is not None:
             n = len(ids)
-            effects, category = np.full((n, n), np.nan, np.float32), np.full((n, n), NO_LABEL, np.uint8)
-            for a in range(n):
-                for b in range(n):
-                    if a != b and (int(ids[a]), int(ids[b])) in truth:
-                        effects[a, b], category[a, b] = truth[(int(ids[a]), int(ids[b]))]
+            effects, category = all_effects[np.ix_(order, order)], all_category[np.ix_(order, order)]
             cf = np.repeat(traj[None], n, axis=0)                  # [j]: the scene without j, from now on
             cf[np.arange(n), np.arange(n)] = np.nan
             cf[:, :, OBS_FRAMES:] = np.nan                         # their futures were not recorded

@@ -22,25 +22,33 @@ from pathlib import Path
 
 from bench_labels import machine
 from causal_predict_ros.bags import bagio
+from causal_predict_ros.constants import FRAME_DT
 from causal_predict_ros.io import crowd, table
 from causal_predict_ros.sim.live import LiveCrowd
 
 RATE_HZ = 10.0
 
 
-def write_crowd_bag(path: Path, minutes: float, scenario: str = "density") -> int:
-    """Tracks of a live simulated crowd; returns the largest number of agents in a frame."""
+def write_crowd_bag(path: Path, minutes: float, scenario: str = "density", truth: bool = False) -> int:
+    """Tracks of a live simulated crowd (and, with ``truth``, its true effects every 0.4 s, as
+    simulator_node publishes them); returns the largest number of agents in a frame."""
     live = LiveCrowd(scenario, 0, tick=1.0 / RATE_HZ, warmup=30.0)
     tick_ns = int(round(live.tick * 1e9))
     most = 0
     with bagio.write_bag(path) as writer:
         conn = writer.add_connection(bagio.TRACKS_TOPIC, bagio.POINTCLOUD2, typestore=bagio.jazzy())
+        gt = writer.add_connection(bagio.GROUND_TRUTH_TOPIC, bagio.POINTCLOUD2, typestore=bagio.jazzy()) \
+            if truth else None
         for tick in range(int(minutes * 60 * RATE_HZ)):
             live.step()
             stamp = bagio.TIME_OFFSET_NS + (tick + 1) * tick_ns
             ids, pos, vel = live.tracks()
             most = max(most, len(ids))
             writer.write(conn, stamp, bagio.cloud_cdr(table.TRACKS, crowd.tracks_columns(ids, pos, vel), stamp))
+            if gt is not None and tick % round(FRAME_DT * RATE_HZ) == 0:
+                g = live.snapshot().ground_truth()
+                columns = crowd.effect_columns(g.ids, g.positions, g.effects, g.category)
+                writer.write(gt, stamp, bagio.cloud_cdr(table.EFFECTS, columns, stamp))
     return most
 
 
@@ -66,6 +74,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, nargs="+", default=[5.0, 10.0])
     ap.add_argument("--out", type=Path, default=Path("docs/benchmarks/bags.json"))
+    ap.add_argument("--truth-minutes", type=float, default=2.0, help="length of the bag with ground truth, "
+                    "whose eval also runs the removal pass at every labelled frame")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -87,7 +97,20 @@ def main() -> None:
                          "eval_faster_than_real_time": round(ev["faster_than_real_time"], 1),
                          "eval_forecast_p50_ms": round(ev["forecast_p50_ms"], 1), "eval_scored": ev["scored"]})
             print(rows[-1], flush=True)
-    args.out.write_text(json.dumps({"machine": machine(), "rows": rows}, indent=2) + "\n")
+        bag = Path(tmp) / "crowd_with_truth"
+        most = write_crowd_bag(bag, args.truth_minutes, truth=True)
+        eval_s, eval_mb = timed_command(["bag", "eval", str(bag), "--model", "synthetic_ranking_present",
+                                         "--json", str(bag) + "_eval.json", "--quiet"])
+        ev = json.loads(Path(str(bag) + "_eval.json").read_text())
+        with_truth = {"minutes": args.truth_minutes, "most_agents": most, "eval_s": round(eval_s, 2),
+                      "eval_peak_mb": round(eval_mb),
+                      "eval_faster_than_real_time": round(ev["faster_than_real_time"], 1),
+                      "eval_forecast_p50_ms": round(ev["forecast_p50_ms"], 1),
+                      "eval_effects_p50_ms": round(ev["effects_p50_ms"], 1), "effect_pairs": ev["effect_pairs"],
+                      "ace": ev["ace"]}
+        print(with_truth, flush=True)
+    args.out.write_text(json.dumps({"machine": machine(), "rows": rows, "with_ground_truth": with_truth},
+                                   indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -34,8 +34,10 @@ def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = Tr
              plots: Path | None = None) -> dict:
     from tqdm import tqdm
 
+    from ..model import allocator
     from ..model.predictor import Predictor
     from ..tracking.online import OnlinePredictor
+    allocator.no_primitive_cache()                      # removal passes of changing shapes: see allocator.py
     predictor = Predictor.load(model, threads=1)        # the node's default: one thread per pass
     with bagio.open_bag(bag) as reader:
         track = formats.track_connection(reader.connections, topic)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import os
 
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3   # mallopt parameters, from glibc's <malloc.h>
 MMAP_THRESHOLD = 32 << 20     # blocks below it come from the heap: glibc's largest allowed value on 64-bit
@@ -32,3 +33,14 @@ def retain_freed_memory() -> bool:
         return False
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
     return bool(mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and bool(mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD))
+
+
+def no_primitive_cache() -> None:
+    """Turn off oneDNN's primitive cache in this process, before torch first runs an operation.
+
+    oneDNN keeps a primitive for every new tensor shape it meets (up to 1,024), and the removal pass's
+    shapes change with every crowd: a process running it grew by about a gigabyte in minutes (bag eval
+    with ground truth: 1,764 MB, 551 MB without the cache, docs/benchmarks.md) and gained no speed from
+    the cache (removal pass 126 against 124 ms p50). A forecast-only process keeps it: its shapes are few
+    (one per crowd size), and the cache saves it about 15% (7.7 against 8.9 ms at 30-36 agents)."""
+    os.environ.setdefault("ONEDNN_PRIMITIVE_CACHE_CAPACITY", "0")

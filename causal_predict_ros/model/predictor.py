@@ -76,11 +76,6 @@ class Predictor:
         """Load a checkpoint (raises ModelLoadError). ``threads`` sets torch's intra-op thread count;
         ``retain_memory`` has this process keep freed memory for the next call (allocator.py: the
         removal pass runs faster without page faults, at its peak resident size)."""
-        # oneDNN keeps a primitive for every new tensor shape it meets (up to 1,024 of them), and the
-        # removal pass's shapes change with every crowd: an inference process grew by about a gigabyte in
-        # minutes (bag eval with ground truth, docs/benchmarks.md), with no speed gained from the cache.
-        # oneDNN reads this when it first runs; a process that ran it before (training) keeps its cache.
-        os.environ.setdefault("ONEDNN_PRIMITIVE_CACHE_CAPACITY", "0")
         if threads is not None:
             torch.set_num_threads(int(threads))
         if retain_memory:

@@ -20,7 +20,9 @@ from ..model.predictor import Prediction
 def _serve(model: str, threads: int, niceness: int, conn) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C reaches the whole group: the parent decides
     os.nice(niceness)
+    from ..model import allocator
     from ..model.predictor import Predictor
+    allocator.no_primitive_cache()                     # the removal pass's shapes change every call
     try:
         predictor = Predictor.load(model, threads=threads)
     except CausalPredictError as e:                    # reported to the parent, which raises it

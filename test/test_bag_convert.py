@@ -72,6 +72,14 @@ def test_windows_resample_the_tracks_onto_the_grid(reference):
     assert np.isnan(traj).any() and stats["windows"] == int((19.9 - 1.0 - 19 * 0.4) / 0.4 + 1e-9) + 1
 
 
+def _train(tmp_path, data, method, out):
+    """One epoch of a tiny model on a converted folder, through the command line."""
+    cfg = tmp_path / f"{method}.yaml"
+    cfg.write_text(f"method: {method}\ntrain_data: {data}\nval_data: {data}\nepochs: 1\nbatch_size: 8\nthreads: 1\n")
+    return run_cli("train", "--config", cfg, "--out", out, "--quiet",
+                   "--set", 'model={"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}')
+
+
 def _ground_truth(frames, delay=0.0, offset=0.0):
     """An effect table every 0.4 s: effect of j on i = 0.1 j + 0.01 i, category by that size."""
     store = typestore()
@@ -113,11 +121,7 @@ def test_recorded_ground_truth_labels_the_windows(tmp_path):
     assert np.isnan(scenes.cf[s, 1, 1]).all() and np.allclose(scenes.cf[s, 1, 0, :8], traj[s, 0, :8])
     assert json.loads((tmp_path / "data" / "manifest.json").read_text())["removal"] == "present"
     # and a regulariser trains on them
-    cfg = tmp_path / "c.yaml"
-    cfg.write_text(f"method: ranking\ntrain_data: {tmp_path / 'data'}\nval_data: {tmp_path / 'data'}\n"
-                   "epochs: 1\nbatch_size: 8\nthreads: 1\n")
-    r = run_cli("train", "--config", cfg, "--out", tmp_path / "run", "--quiet",
-                "--set", 'model={"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}')
+    r = _train(tmp_path, tmp_path / "data", "ranking", tmp_path / "run")
     assert r.returncode == 0, r.stderr[-2000:]
     with open(tmp_path / "run" / "metrics.csv") as f:
         row = f.read().splitlines()[1].split(",")
@@ -131,14 +135,9 @@ def test_a_converted_bag_evaluates_and_trains_with_the_prediction_loss(tmp_path,
     assert r.returncode == 0, r.stderr
     metrics = json.loads((tmp_path / "e.json").read_text())
     assert metrics["ade"] > 0 and metrics["ace"] is None and metrics["ace_dc"] is None
-    cfg = tmp_path / "c.yaml"
-    cfg.write_text(f"method: baseline\ntrain_data: {tmp_path / 'data'}\nval_data: {tmp_path / 'data'}\n"
-                   "epochs: 1\nbatch_size: 8\nthreads: 1\n")
-    r = run_cli("train", "--config", cfg, "--out", tmp_path / "run", "--quiet",
-                "--set", 'model={"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}')
+    r = _train(tmp_path, tmp_path / "data", "baseline", tmp_path / "run")
     assert r.returncode == 0, r.stderr[-2000:]
-    cfg.write_text(cfg.read_text().replace("baseline", "ranking"))
-    r = run_cli("train", "--config", cfg, "--out", tmp_path / "run2", "--quiet")
+    r = _train(tmp_path, tmp_path / "data", "ranking", tmp_path / "run2")
     assert r.returncode == 2 and "no causal labels" in r.stderr
 
 

@@ -23,13 +23,6 @@ from . import bagio, formats
 from .convert import stamp_of
 
 
-def _effect_table(result) -> dict:
-    """(agent id, neighbour id) -> (effect, category), as the node publishes them."""
-    cols = crowd.effect_columns(result.ids, result.positions, result.effects, result.category)
-    return {(int(a), int(b)): (float(e), int(k))
-            for a, b, e, k in zip(cols["agent_id"], cols["neighbor_id"], cols["effect"], cols["category"])}
-
-
 def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = True, progress: bool = True,
              plots: Path | None = None) -> dict:
     from tqdm import tqdm
@@ -78,7 +71,8 @@ def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = Tr
             if round(stamp * 1000) in truth_stamps:
                 result = online.predict(window)
                 times["effects"].append(time.perf_counter() - t0)
-                scorer.add_effects(stamp, _effect_table(result))
+                scorer.add_effects(stamp, crowd.effects_by_pair(
+                    crowd.effect_columns(result.ids, result.positions, result.effects, result.category)))
             else:
                 result = online.forecast(window)
                 times["forecasts"].append(time.perf_counter() - t0)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +37,7 @@ class WindowBuilder:
             raise UsageError(f"--stride must be at least 1, not {stride}")
         self.stride, self.phase = stride, phase
         history = TrackHistory(max_gap=max_gap, forget_after=forget_after, max_coordinate=limits.max_coordinate,
-                               max_tracks=10 * limits.max_agents)
+                               max_tracks=limits.max_tracks)
         self.online = OnlinePredictor(predictor=None, effects=False, history=history, limits=limits)
         self.t0: float | None = None
         self.points: deque[tuple[float, dict[int, np.ndarray]]] = deque(maxlen=N_FRAMES)  # recent grid points
@@ -85,9 +84,3 @@ class WindowBuilder:
                 traj[row[i], step] = p
         return Window(self.points[OBS_FRAMES - 1][0], ids, traj)
 
-
-def windows(frames, stride: int = 1) -> Iterator[Window]:
-    """Every window of a stream of (stamp, ids or None, positions) frames."""
-    builder = WindowBuilder(stride)
-    for frame in frames:
-        yield from builder.add(*frame)

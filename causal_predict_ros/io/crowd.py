@@ -85,8 +85,12 @@ def effect_columns(ids, positions, effects, category) -> dict:
             "effect": effects[i, j], "category": np.asarray(category)[i, j].astype(np.uint8)}
 
 
+def effects_by_pair(columns: dict) -> dict[tuple[int, int], tuple[float, int]]:
+    """Effect table columns as (agent_id, neighbor_id) -> (effect, category)."""
+    return {(int(a), int(b)): (float(e), int(k))
+            for a, b, e, k in zip(columns["agent_id"], columns["neighbor_id"], columns["effect"], columns["category"])}
+
+
 def read_effects(msg) -> dict[tuple[int, int], tuple[float, int]]:
     """(agent_id, neighbor_id) -> (effect, category)."""
-    c = table.unpack(msg, table.EFFECTS)
-    return {(int(a), int(b)): (float(e), int(k))
-            for a, b, e, k in zip(c["agent_id"], c["neighbor_id"], c["effect"], c["category"])}
+    return effects_by_pair(table.unpack(msg, table.EFFECTS))

@@ -39,8 +39,7 @@ def no_primitive_cache() -> None:
     """Turn off oneDNN's primitive cache in this process, before torch first runs an operation.
 
     oneDNN keeps a primitive for every new tensor shape it meets (up to 1,024), and the removal pass's
-    shapes change with every crowd: a process running it grew by about a gigabyte in minutes (bag eval
-    with ground truth: 1,764 MB, 551 MB without the cache, docs/benchmarks.md) and gained no speed from
-    the cache (removal pass 126 against 124 ms p50). A forecast-only process keeps it: its shapes are few
-    (one per crowd size), and the cache saves it about 15% (7.7 against 8.9 ms at 30-36 agents)."""
+    shapes change with every crowd: a process running it grew by about a gigabyte in a minute and gained
+    no speed from the cache (bench/bench_primitive_cache.py). A forecast-only process keeps it: its
+    shapes are few (one per crowd size), and the cache saves it a little time."""
     os.environ.setdefault("ONEDNN_PRIMITIVE_CACHE_CAPACITY", "0")

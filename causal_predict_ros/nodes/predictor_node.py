@@ -86,7 +86,7 @@ class PredictorNode(Node):
         # forecasts, callbacks and DDS keep their latency however long a removal pass takes.
         self.effects_process = EffectsProcess(resolve_model(model), threads) if effects else None
         history = TrackHistory(max_gap=max_gap, forget_after=forget, max_coordinate=limits.max_coordinate,
-                               max_tracks=10 * limits.max_agents)
+                               max_tracks=limits.max_tracks)
         self.online = OnlinePredictor(predictor, effects, history, effects_predictor=self.effects_process,
                                       limits=limits)
         self.forecast_pub = self.create_publisher(PointCloud2, "crowd/forecasts", 10)

@@ -70,7 +70,11 @@ class TrackHistory:
     def update(self, stamp: float, ids, positions) -> None:
         """Add one frame (the agents seen at ``stamp``, seconds). Raises FrameError (StaleFrame for one
         out of order or far ahead), changing nothing but the record of a possible jump in time."""
-        ids, positions = check_frame(ids, positions, self.max_coordinate)
+        self.update_checked(stamp, *check_frame(ids, positions, self.max_coordinate))
+
+    def update_checked(self, stamp: float, ids: np.ndarray, positions: np.ndarray) -> None:
+        """:meth:`update` of a frame :func:`check_frame` already passed (the online path checks it before
+        cutting it, and need not pay for the check twice)."""
         stamp = float(stamp)
         if self.newest is not None:
             if self.newest - self.reset_jump <= stamp <= self.newest:

@@ -37,6 +37,11 @@ class Limits:
     max_effect_agents: int = 40    # agents the removal pass runs on
     max_coordinate: float = MAX_COORDINATE   # m: |x| or |y| beyond this rejects the frame
 
+    @property
+    def max_tracks(self) -> int:
+        """Tracks (and PoseArray associations) remembered at most: room for ten full frames of strangers."""
+        return 10 * self.max_agents
+
 
 @dataclass
 class Window:
@@ -76,9 +81,9 @@ class OnlinePredictor:
         EffectsProcess), anything with ``predict(history, effects=True)``."""
         self.predictor, self.effects, self.limits = predictor, effects, limits
         self.effects_predictor = effects_predictor or predictor
-        self.associator = Associator(max_tracks=10 * limits.max_agents)
+        self.associator = Associator(max_tracks=limits.max_tracks)
         self.history = history or TrackHistory(max_coordinate=limits.max_coordinate,
-                                               max_tracks=10 * limits.max_agents)
+                                               max_tracks=limits.max_tracks)
 
     def add(self, stamp: float, ids, positions, robot=None) -> Window:
         """Add a frame (raises FrameError, changing nothing) and return the window ending at it.
@@ -96,7 +101,13 @@ class OnlinePredictor:
         positions = np.asarray(positions, np.float64)
         ids, positions = check_frame(np.arange(len(positions)) if anonymous else ids, positions,
                                      self.limits.max_coordinate)
-        centre = frame_centre(positions) if robot is None else np.asarray(robot, np.float64).reshape(2)
+        if robot is None:
+            centre = frame_centre(positions)
+        else:                                   # the robot joins the frame: the same checks as its agents
+            centre = np.asarray(robot, np.float64).reshape(2)
+            check_frame([ROBOT_ID], centre[None], self.limits.max_coordinate)
+            if not anonymous and ROBOT_ID in ids:
+                raise FrameError(f"a tracked agent has the robot's reserved id {ROBOT_ID}")
         keep = nearest(positions, centre, self.limits.max_agents)
         cut = len(keep) < len(positions)
         positions = positions[keep]
@@ -105,7 +116,7 @@ class OnlinePredictor:
         if robot is not None:
             ids, positions = np.append(ids, ROBOT_ID), np.vstack([positions, centre])
         try:
-            self.history.update(stamp, ids, positions)
+            self.history.update_checked(stamp, ids, positions)
         except FrameError:
             self.associator.restore(before)         # a refused frame leaves no trace in the association
             raise

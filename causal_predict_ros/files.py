@@ -27,9 +27,9 @@ def atomic_path(path: Path):
         Path(tmp).unlink(missing_ok=True)
 
 
-def write_npz(path: Path, arrays: dict) -> None:
+def write_npz(path: Path, arrays: dict, compress: bool = True) -> None:
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(f, **arrays)
+        (np.savez_compressed if compress else np.savez)(f, **arrays)
 
 
 def write_json(path: Path, obj) -> None:

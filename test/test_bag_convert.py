@@ -9,7 +9,8 @@ from bag_formats import FORMATS, typestore, write_crowd
 from causal_predict_ros.bags.convert import convert
 from causal_predict_ros.bags.evaluate import evaluate
 from causal_predict_ros.io import crowd, table
-from causal_predict_ros.sim.scene_set import load_scenes
+from causal_predict_ros.sim import dataset
+from causal_predict_ros.sim.scene_set import PresentRemoval, load_scenes
 from helpers import run_cli
 
 T0 = 1000.0
@@ -108,7 +109,7 @@ def test_recorded_ground_truth_labels_the_windows(tmp_path):
     stats = convert(tmp_path / "bag", tmp_path / "data", progress=False)
     assert stats["labelled"]
     traj, scenes = _trajectories(tmp_path / "data")
-    ids = np.load(sorted((tmp_path / "data").glob("shard_*.npz"))[0])["ids"]
+    ids = dataset.scenes_of_windows(dict(np.load(sorted((tmp_path / "data").glob("shard_*.npz"))[0])))["ids"]
     s = 0
     here = np.flatnonzero(np.isfinite(traj[s, :, 7]).all(-1))     # at the last observed point: in the table
     assert len(here) >= 5 and not np.isfinite(scenes.effects[s, :, ~np.isin(np.arange(7), here)]).any()
@@ -204,6 +205,37 @@ def test_windows_lie_on_the_ground_truths_grid_and_wait_for_late_labels(tmp_path
     np.testing.assert_allclose((stamps - T0 - offset) / 0.4, np.round((stamps - T0 - offset) / 0.4), atol=1e-6)
 
 
+def test_windows_load_as_one_scene_per_complete_agent():
+    """Stored once, a window becomes a scene per complete agent: that agent first, the others after it
+    in their order, effects reordered alike; the counterfactual past without j is the factual one without j."""
+    rng = np.random.default_rng(0)
+    traj = rng.normal(size=(2, 4, 20, 2)).astype(np.float32)
+    traj[0, 1, :3] = np.nan                                   # window 0: agent 1 starts late
+    traj[1, 3] = np.nan                                       # window 1: three agents and an empty slot
+    complete = np.isfinite(traj[..., 0]).all(-1)
+    effects = rng.random((2, 4, 4)).astype(np.float32)
+    windows = {"trajectories": traj, "present": np.isfinite(traj[:, :, :8, 0]).any(-1), "complete": complete,
+               "ids": np.array([[5, 6, 7, 8], [5, 6, 7, -1]]), "stamp": np.array([1.0, 2.0]),
+               "effects": effects, "category": (effects > 0.5).astype(np.uint8)}
+    scenes = dataset.scenes_of_windows(windows)
+    expected = [(0, [0, 1, 2, 3]), (0, [2, 0, 1, 3]), (0, [3, 0, 1, 2]), (1, [0, 1, 2, 3]), (1, [1, 0, 2, 3]),
+                (1, [2, 0, 1, 3])]
+    assert len(scenes["present"]) == len(expected)
+    for s, (w, order) in enumerate(expected):
+        np.testing.assert_array_equal(scenes["trajectories"][s], traj[w][order])
+        np.testing.assert_array_equal(scenes["ids"][s], windows["ids"][w][order])
+        np.testing.assert_array_equal(scenes["effects"][s], effects[w][np.ix_(order, order)])
+        assert scenes["stamp"][s] == windows["stamp"][w]
+    np.testing.assert_array_equal(scenes["direct"], scenes["category"] == 2)
+    cf = PresentRemoval(scenes["trajectories"])
+    got = cf[np.array([0, 4]), np.array([1, 2]), :, :8]
+    for k, (s, j) in enumerate([(0, 1), (4, 2)]):
+        want = scenes["trajectories"][s, :, :8].copy()
+        want[j] = np.nan
+        np.testing.assert_array_equal(got[k], want)
+    assert np.isnan(cf[3, 1][:, 8:]).all() and np.isnan(cf[3, 1][1]).all() and len(cf[np.arange(2)]) == 2
+
+
 def test_an_agent_that_leaves_keeps_its_observed_future(tmp_path):
     write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", crowd_frames())
     convert(tmp_path / "bag", tmp_path / "data", progress=False)
@@ -225,7 +257,12 @@ def test_sigterm_in_the_middle_of_a_convert_leaves_nothing(tmp_path):
     import time
     from pathlib import Path
     bag = Path(__file__).resolve().parents[1] / "bags" / "zara1_test"
-    proc = subprocess.Popen([sys.executable, "-m", "causal_predict_ros", "bag", "convert", str(bag), "--out",
+    # The sample converts in well under a second: each frame is slowed down, so that the signal surely
+    # comes while the output is being written.
+    slow = ("import sys, time; from causal_predict_ros.bags import windows; add = windows.WindowBuilder.add; "
+            "windows.WindowBuilder.add = lambda self, *a: (time.sleep(0.01), add(self, *a))[1]; "
+            "from causal_predict_ros.cli.main import main; sys.exit(main(sys.argv[1:]))")
+    proc = subprocess.Popen([sys.executable, "-c", slow, "bag", "convert", str(bag), "--out",
                              str(tmp_path / "out"), "--quiet"], stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not any(p.name.startswith(".out.") for p in tmp_path.iterdir()):

@@ -177,7 +177,7 @@ def test_old_frames_between_current_ones_never_reset():
         _walk(h, [t])
         with pytest.raises(StaleFrame):
             h.update(t - rng.uniform(1.5, 1000.0), [3], [[0.0, 0.0]])
-    assert h.resets == 0 and sorted(h.tracks) == [1, 2]
+    assert h.resets == 0 and h.ids().tolist() == [1, 2]
 
 
 def test_a_real_jump_back_resets_and_keeps_the_frames_that_confirmed_it():
@@ -190,7 +190,7 @@ def test_a_real_jump_back_resets_and_keeps_the_frames_that_confirmed_it():
     assert h.resets == 1 and h.newest == 0.3
     _, hist = h.window()
     assert np.isfinite(hist[:, -1]).all() and hist[0, -1, 0] == pytest.approx(50.3)
-    assert len(h.tracks[1]) == 4                        # 0.0, 0.1, 0.2, 0.3: nothing of the new timeline lost
+    assert len(h.samples(1)) == 4                        # 0.0, 0.1, 0.2, 0.3: nothing of the new timeline lost
 
 
 def test_a_stray_frame_far_ahead_is_dropped_and_a_real_jump_ahead_goes_on():
@@ -201,13 +201,13 @@ def test_a_stray_frame_far_ahead_is_dropped_and_a_real_jump_ahead_goes_on():
     with pytest.raises(StaleFrame, match="far ahead"):
         h.update(1e6, [77], [[0.0, 0.0]])                   # one frame from a broken clock
     _walk(h, times[-1:])
-    assert h.resets == 0 and sorted(h.tracks) == [1, 2]
+    assert h.resets == 0 and h.ids().tolist() == [1, 2]
     np.testing.assert_array_equal(h.window()[1], clean.window()[1])
     for t in (500.0, 500.1):                                # the stream really resumes later on
         with pytest.raises(StaleFrame):
             _walk(h, [t])
     _walk(h, [500.2])
-    assert h.resets == 1 and h.newest == 500.2 and len(h.tracks[1]) == 3
+    assert h.resets == 1 and h.newest == 500.2 and len(h.samples(1)) == 3
 
 
 def test_fresh_ids_cannot_grow_the_track_store_without_bound():
@@ -216,8 +216,8 @@ def test_fresh_ids_cannot_grow_the_track_store_without_bound():
     for k in range(100):
         ids = rng.choice(2**32, 20, replace=False)
         h.update(0.02 * k, ids, rng.uniform(-50, 50, (20, 2)))
-    assert len(h.tracks) == len(h.last_seen) == 50
-    assert set(h.newest_ids.tolist()) <= set(h.tracks)          # the newest frame's agents are kept
+    assert len(h) == 50
+    assert set(h.newest_ids.tolist()) <= set(h.ids().tolist())         # the newest frame's agents are kept
 
 
 def test_a_refused_posearray_frame_leaves_the_association_as_it_was():

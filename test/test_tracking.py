@@ -80,7 +80,7 @@ def test_bad_frames_are_refused_without_changing_anything(ids, pos, message):
     h.update(0.0, [3], [[0.0, 0.0]])
     with pytest.raises(FrameError, match=message):
         h.update(0.1, ids, pos)
-    assert h.newest == 0.0 and list(h.tracks) == [3]
+    assert h.newest == 0.0 and h.ids().tolist() == [3]
 
 
 def test_empty_frames_give_an_empty_window():

@@ -1,11 +1,13 @@
 """``bag convert``: a bag's tracks as a dataset folder that ``train`` and ``eval --data`` read.
 
-One scene per (window, agent observed at all 20 grid points): that agent in slot 0 (the ego the metrics
-and losses score), the window's other agents after it, NaN where unobserved. A bag that holds the
-simulator's ``/crowd/causal_effects_gt`` gives its scenes labels: the effects and categories of the
-message stamped at the window's last observed point, which are ``present`` removals, and as their
-counterfactual pasts the factual past without each agent (all a regulariser reads). Without ground
-truth the dataset holds tracks only, which trains with the prediction loss alone.
+Each window is stored once: its agents' 20 grid points (NaN where unobserved) and which agents are
+complete (observed at all 20). Loading the dataset (``sim.dataset.load``) makes one scene per (window,
+complete agent), that agent in slot 0, the ego the metrics and losses score. A bag that holds the
+simulator's ``/crowd/causal_effects_gt`` gives its windows labels: the effects and categories of the
+message stamped at the window's last observed point, which are ``present`` removals, so a scene's
+counterfactual past is its factual past without the removed agent (``sim.scene_set.PresentRemoval``
+makes it when read, never stored). Without ground truth the dataset holds tracks only, which trains
+with the prediction loss alone.
 
 The bag is streamed (memory grows with the output, not the bag); shards are written into a temporary
 folder that is renamed to the output when everything succeeded.
@@ -20,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import DIRECT_CAUSAL, NO_LABEL, OBS_FRAMES
+from ..constants import NO_LABEL, OBS_FRAMES
 from ..errors import BagError, TableError
 from ..files import write_json, write_npz
-from ..io import crowd
+from ..io import table
 from ..sim.dataset import SHARD_SIZE, shard_name
 from . import bagio, formats
 from .windows import Window, WindowBuilder
@@ -34,13 +36,13 @@ def stamp_of(header) -> float:
 
 
 class GroundTruth:
-    """The ground-truth effect tables heard so far, by stamp, for the windows still waiting for them."""
+    """The ground-truth effect tables (columns) heard so far, by stamp, for the windows still waiting."""
 
     def __init__(self) -> None:
         self.by_stamp: dict[int, dict] = {}
 
     def add(self, msg) -> None:
-        self.by_stamp[round(stamp_of(msg.header) * 1000)] = crowd.read_effects(msg)
+        self.by_stamp[round(stamp_of(msg.header) * 1000)] = table.unpack(msg, table.EFFECTS)
 
     def at(self, stamp: float, tolerance_ms: int = 50) -> dict | None:
         key = round(stamp * 1000)
@@ -52,52 +54,46 @@ class GroundTruth:
             del self.by_stamp[k]
 
 
-def scenes_of(window: Window, truth: dict | None) -> list[dict]:
-    """One scene per agent observed at every grid point of the window, that agent in slot 0."""
-    complete = np.flatnonzero(np.isfinite(window.trajectories).all((-1, -2)))
-    if truth is not None:                    # the window's effect matrix, once; each scene reorders it
+def window_arrays(window: Window, truth: dict | None) -> dict:
+    """A window as stored: its agents in id order, which of them are complete (observed at all 20 grid
+    points: each is the ego of one training scene when the dataset is loaded, see ``sim.dataset``) and,
+    given the ground truth's table columns (no rows: a window whose ground truth never came), the effect
+    matrix among them."""
+    traj = window.trajectories.astype(np.float32)
+    seen = np.isfinite(traj[..., 0])
+    # An agent seen only in the future part is kept for its track, but is no agent of the scene: the
+    # model never saw it, so it is neither a prediction target nor a counterfactual removal.
+    out = {"trajectories": traj, "present": seen[:, :OBS_FRAMES].any(-1), "complete": seen.all(-1),
+           "ids": window.ids, "stamp": np.float64(window.end_of_past)}
+    if truth is not None:
         n = len(window.ids)
-        all_effects, all_category = np.full((n, n), np.nan, np.float32), np.full((n, n), NO_LABEL, np.uint8)
-        row = {int(i): r for r, i in enumerate(window.ids)}
-        for (a, b), (effect, category) in truth.items():
-            if a in row and b in row and a != b:
-                all_effects[row[a], row[b]], all_category[row[a], row[b]] = effect, category
-    out = []
-    for ego in complete:
-        order = np.r_[ego, np.delete(np.arange(len(window.ids)), ego)]
-        ids, traj = window.ids[order], window.trajectories[order].astype(np.float32)
-        # An agent seen only in the future part is kept for its track, but is no agent of the scene: the
-        # model never saw it, so it is neither a prediction target nor a counterfactual removal.
-        scene = {"trajectories": traj, "present": np.isfinite(traj[:, :OBS_FRAMES]).all(-1).any(-1), "ids": ids,
-                 "stamp": np.float64(window.end_of_past)}
-        if truth is not None:
-            n = len(ids)
-            effects, category = all_effects[np.ix_(order, order)], all_category[np.ix_(order, order)]
-            cf = np.repeat(traj[None], n, axis=0)                  # [j]: the scene without j, from now on
-            cf[np.arange(n), np.arange(n)] = np.nan
-            cf[:, :, OBS_FRAMES:] = np.nan                         # their futures were not recorded
-            scene.update(effects=effects, category=category, direct=category == DIRECT_CAUSAL, cf_trajectories=cf)
-        out.append(scene)
+        effects, category = np.full((n, n), np.nan, np.float32), np.full((n, n), NO_LABEL, np.uint8)
+        agent, neighbour = (truth[k].astype(np.int64) for k in ("agent_id", "neighbor_id"))
+        a = np.minimum(np.searchsorted(window.ids, agent), n - 1)
+        b = np.minimum(np.searchsorted(window.ids, neighbour), n - 1)
+        ok = (window.ids[a] == agent) & (window.ids[b] == neighbour) & (a != b)
+        effects[a[ok], b[ok]], category[a[ok], b[ok]] = truth["effect"][ok], truth["category"][ok]
+        out.update(effects=effects, category=category)
     return out
 
 
-# How each array of a scene marks an empty slot, and how many of its leading axes are agent slots.
-FILLS = {"stamp": (np.nan, 0), "trajectories": (np.nan, 1), "present": (False, 1), "ids": (-1, 1),
-         "effects": (np.nan, 2), "category": (NO_LABEL, 2), "direct": (False, 2), "cf_trajectories": (np.nan, 2)}
+# How each array of a window marks an empty slot, and how many of its leading axes are agent slots.
+FILLS = {"stamp": (np.nan, 0), "trajectories": (np.nan, 1), "present": (False, 1), "complete": (False, 1),
+         "ids": (-1, 1), "effects": (np.nan, 2), "category": (NO_LABEL, 2)}
 
 
-def pack_shard(scenes: list[dict]) -> dict:
-    """Scenes of different crowd sizes as one shard's arrays, every scene widened to the largest."""
-    n = max(len(s["present"]) for s in scenes)
+def pack_shard(windows: list[dict]) -> dict:
+    """Windows of different crowd sizes as one shard's arrays, every window widened to the largest."""
+    n = max(len(w["present"]) for w in windows)
     out = {}
     for key, (fill, slot_axes) in FILLS.items():
-        if key not in scenes[0]:
+        if key not in windows[0]:
             continue
-        first = scenes[0][key]
-        a = np.full((len(scenes),) + (n,) * slot_axes + first.shape[slot_axes:], fill, first.dtype)
-        for row, s in enumerate(scenes):
-            k = len(s["present"])
-            a[(row,) + (slice(0, k),) * slot_axes] = s[key]
+        first = np.asarray(windows[0][key])
+        a = np.full((len(windows),) + (n,) * slot_axes + first.shape[slot_axes:], fill, first.dtype)
+        for row, w in enumerate(windows):
+            k = len(w["present"])
+            a[(row,) + (slice(0, k),) * slot_axes] = w[key]
         out[key] = a
     return out
 
@@ -124,7 +120,7 @@ def convert(bag: Path, out: Path, topic: str | None = None, stride: int = 1, pro
             stats = _convert(reader, track, gt, tmp, stride, progress)
             stats.update(bag=str(bag), topic=track.topic, format=track.msgtype)
             write_json(tmp / "manifest.json", {"source": "bag", "bag": str(bag), "topic": track.topic,
-                                               "format": track.msgtype, "stride": stride,
+                                               "format": track.msgtype, "stride": stride, "layout": "windows",
                                                "removal": "present" if stats["labelled"] else None})
             write_json(tmp / "stats.json", stats)
             tmp.rename(out)
@@ -133,73 +129,86 @@ def convert(bag: Path, out: Path, topic: str | None = None, stride: int = 1, pro
     return stats
 
 
+NO_TRUTH = {k: np.zeros(0) for k in ("agent_id", "neighbor_id", "effect", "category")}
 LABEL_WAIT = 60.0   # s of tracks a window waits for its ground truth (labelled in a worker, it comes late)
+
+
+class Writer:
+    """Windows into shards, as their ground truth comes: a labelled window waits until the labels stamped
+    at its end are in, or LABEL_WAIT seconds of tracks have passed without them."""
+
+    def __init__(self, folder: Path, labelled: bool):
+        self.folder, self.labelled, self.truth = folder, labelled, GroundTruth()
+        self.waiting: list[Window] = []
+        self.pending: list[dict] = []                 # windows of the shard being filled
+        self.newest_truth = -np.inf
+        self.counts = {"windows": 0, "labelled_windows": 0, "scenes": 0, "shards": 0}
+
+    def add_truth(self, msg) -> None:
+        """A ground-truth message (TableError when malformed)."""
+        self.truth.add(msg)
+        self.newest_truth = max(self.newest_truth, stamp_of(msg.header))
+
+    def release(self, now: float, final: bool = False) -> None:
+        waiting = self.waiting
+        while waiting and (final or not self.labelled or waiting[0].end_of_past <= self.newest_truth + 0.05
+                           or waiting[0].end_of_past < now - LABEL_WAIT):
+            window = waiting.pop(0)
+            labels = self.truth.at(window.end_of_past) if self.labelled else None
+            # A window whose ground truth is missing is kept, unlabelled (NaN, NO_LABEL).
+            arrays = window_arrays(window, (NO_TRUTH if labels is None else labels) if self.labelled else None)
+            egos = int(arrays["complete"].sum())
+            if egos:
+                self.counts["windows"] += 1
+                self.counts["labelled_windows"] += labels is not None
+                self.counts["scenes"] += egos
+                self.pending.append(arrays)
+            self.truth.forget_before(window.end_of_past)
+        while len(self.pending) >= SHARD_SIZE or (final and self.pending):
+            chunk, self.pending = self.pending[:SHARD_SIZE], self.pending[SHARD_SIZE:]
+            # Uncompressed: zlib alone would take several times the bag's read.
+            write_npz(self.folder / shard_name(self.counts["shards"]), pack_shard(chunk), compress=False)
+            self.counts["shards"] += 1
 
 
 def _convert(reader, track, gt, folder: Path, stride: int, progress: bool) -> dict:
     from tqdm import tqdm
     # Ground truth labels the points of one 0.4 s grid: the windows are laid on that grid.
     phase = next((stamp_of(m.header) for _, _, m in bagio.messages(reader, gt)), None) if gt else None
-    builder, truth = WindowBuilder(stride, phase=phase), GroundTruth()
-    pending: list[dict] = []                  # scenes of the shard being filled
-    waiting: list = []                        # windows whose ground truth may still come
-    counts = {"windows": 0, "labelled_windows": 0, "scenes": 0, "shards": 0, "malformed_messages": 0}
-    agents: set[int] = set()
-    span = [np.inf, -np.inf]
-    newest_truth = -np.inf
-
-    def flush(final: bool = False) -> None:
-        while len(pending) >= SHARD_SIZE or (final and pending):
-            chunk, pending[:] = pending[:SHARD_SIZE], pending[SHARD_SIZE:]
-            write_npz(folder / shard_name(counts["shards"]), pack_shard(chunk))
-            counts["shards"] += 1
-
-    def release(now: float, final: bool = False) -> None:
-        while waiting and (final or not gt or waiting[0].end_of_past <= newest_truth + 0.05
-                           or waiting[0].end_of_past < now - LABEL_WAIT):
-            window = waiting.pop(0)
-            labels = truth.at(window.end_of_past) if gt else None
-            # A window whose ground truth is missing keeps its scenes, unlabelled (NaN, NO_LABEL).
-            scenes = scenes_of(window, (labels or {}) if gt else None)
-            counts["windows"] += bool(scenes)
-            counts["labelled_windows"] += bool(scenes) and labels is not None
-            counts["scenes"] += len(scenes)
-            pending.extend(scenes)
-            truth.forget_before(window.end_of_past)
-        flush(final)
-
-    total = sum(c.msgcount for c in [track, *gt])
-    bar = tqdm(total=total, desc="bag convert", unit="msg", disable=not progress, file=sys.stderr)
-    for conn, _, msg in bagio.messages(reader, [track, *gt]):
-        bar.update()
-        if conn.topic == bagio.GROUND_TRUTH_TOPIC and conn is not track:
+    builder, writer = WindowBuilder(stride, phase=phase), Writer(folder, labelled=bool(gt))
+    malformed = 0
+    bar = tqdm(total=sum(c.msgcount for c in [track, *gt]), desc="bag convert", unit="msg", disable=not progress,
+               file=sys.stderr, mininterval=0.5)
+    for k, (conn, _, msg) in enumerate(bagio.messages(reader, [track, *gt])):
+        if k % 256 == 0:
+            bar.update(256 if k else 0)
+        if conn is not track:                 # ground truth
             try:
-                truth.add(msg)
-                newest_truth = max(newest_truth, stamp_of(msg.header))
+                writer.add_truth(msg)
             except TableError:
-                counts["malformed_messages"] += 1
-            release(builder.online.history.newest or -np.inf)
+                malformed += 1
+            writer.release(builder.online.history.newest or -np.inf)
             continue
         try:
             header, ids, pos = formats.read_frame(conn.msgtype, msg)
         except TableError:
-            counts["malformed_messages"] += 1
+            malformed += 1
             continue
         stamp = stamp_of(header)
-        accepted = builder.accepted
-        waiting.extend(builder.add(stamp, ids, pos))
-        if builder.accepted > accepted:
-            span = [min(span[0], stamp), max(span[1], stamp)]
-            agents.update(builder.online.history.newest_ids.tolist())
-        release(stamp)
+        windows = builder.add(stamp, ids, pos)
+        if windows or writer.waiting:
+            writer.waiting.extend(windows)
+            writer.release(stamp)
     bar.close()
-    release(np.inf, final=True)
+    writer.release(np.inf, final=True)
+    counts = writer.counts
     if not counts["scenes"]:
         raise BagError(f"topic {track.topic}: no window with an agent tracked for 8 s "
                        f"({builder.accepted} frames accepted, {builder.refused} refused)")
-    return {**counts, "agents": len(agents), "frames": builder.accepted + builder.refused,
-            "frames_refused": builder.refused, "time_span": span, "duration_s": span[1] - span[0],
-            "labelled": counts["labelled_windows"] > 0, "stride": stride}
+    span = builder.span
+    return {**counts, "malformed_messages": malformed, "agents": len(builder.agents),
+            "frames": builder.accepted + builder.refused, "frames_refused": builder.refused, "time_span": span,
+            "duration_s": span[1] - span[0], "labelled": counts["labelled_windows"] > 0, "stride": stride}
 
 
 def run(args) -> int:

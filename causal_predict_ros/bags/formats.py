@@ -17,8 +17,7 @@ def _positions(points) -> np.ndarray:
 
 
 def _pointcloud(msg):
-    ids, pos, _ = crowd.read_tracks(msg)
-    return msg.header, ids, pos
+    return (msg.header, *crowd.read_track_positions(msg))
 
 
 def _markers(msg):

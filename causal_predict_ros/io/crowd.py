@@ -23,12 +23,21 @@ def tracks_columns(ids, positions, velocities) -> dict:
             "vx": velocities[:, 0], "vy": velocities[:, 1], "id": np.asarray(ids, np.uint32)}
 
 
+def read_track_positions(msg) -> tuple[np.ndarray, np.ndarray]:
+    """ids (n,) int64 and positions (n, 2): what the predictor reads of a tracks cloud."""
+    c = table.unpack(msg, table.TRACK_POSITIONS)
+    pos = np.empty((len(c["x"]), 2))
+    pos[:, 0], pos[:, 1] = c["x"], c["y"]
+    return c["id"].astype(np.int64), pos
+
+
 def read_tracks(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ids (n,) int64, positions (n, 2), velocities (n, 2) (zeros when the cloud has no vx, vy)."""
     c = table.unpack(msg, table.TRACKS, required=("x", "y", "id"))
-    n = len(c["x"])
-    pos = np.stack([c["x"], c["y"]], -1).astype(np.float64)
-    vel = np.stack([c.get("vx", np.zeros(n)), c.get("vy", np.zeros(n))], -1).astype(np.float64)
+    pos, vel = np.empty((len(c["x"]), 2)), np.zeros((len(c["x"]), 2))
+    pos[:, 0], pos[:, 1] = c["x"], c["y"]
+    if "vx" in c and "vy" in c:
+        vel[:, 0], vel[:, 1] = c["vx"], c["vy"]
     return c["id"].astype(np.int64), pos, vel
 
 

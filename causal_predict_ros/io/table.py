@@ -9,6 +9,7 @@ rosbags dataclasses both work, and this module imports neither.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -22,6 +23,7 @@ DTYPES = {INT8: "i1", UINT8: "u1", INT16: "<i2", UINT16: "<u2", INT32: "<i4", UI
 Schema = tuple[tuple[str, int], ...]
 TRACKS: Schema = (("x", FLOAT32), ("y", FLOAT32), ("z", FLOAT32), ("vx", FLOAT32), ("vy", FLOAT32),
                   ("id", UINT32))
+TRACK_POSITIONS: Schema = (("x", FLOAT32), ("y", FLOAT32), ("id", UINT32))   # the fields a predictor reads
 FORECASTS: Schema = (("x", FLOAT32), ("y", FLOAT32), ("z", FLOAT32), ("id", UINT32), ("step", UINT32),
                      ("t", FLOAT32))
 EFFECTS: Schema = (("x", FLOAT32), ("y", FLOAT32), ("z", FLOAT32), ("agent_id", UINT32),
@@ -78,30 +80,44 @@ def unpack(msg, schema: Schema, required: tuple[str, ...] | None = None) -> dict
     rows = height * width
     if rows and height != 1:
         raise TableError(f"expected height 1 (one row per point), got {height}")
+    fields = tuple((f.name, int(f.offset), int(f.datatype), int(f.count)) for f in msg.fields)
+    record = _layout(fields, step, schema, required)
+    if rows == 0:
+        return {name: np.zeros(0, record.fields[name][0]) for name in record.names}  # type: ignore[index]
     data = msg.data
-    buf = data.tobytes() if hasattr(data, "tobytes") else bytes(data)
-    if rows and len(buf) < rows * step:
+    try:
+        buf = memoryview(data).cast("B")
+    except TypeError:               # a list of ints (no buffer)
+        buf = memoryview(bytes(data))
+    if len(buf) < rows * step:
         raise TableError(f"data holds {len(buf)} bytes, {rows} rows of {step} need {rows * step}")
-    by_name = {f.name: f for f in msg.fields}
-    out = {}
+    points = np.frombuffer(buf, record, count=rows)
+    return {name: points[name].copy() for name in record.names}  # type: ignore[union-attr]
+
+
+@lru_cache(maxsize=256)
+def _layout(fields: tuple[tuple[str, int, int, int], ...], step: int, schema: Schema,
+            required: tuple[str, ...]) -> np.dtype:
+    """The record type that reads the schema's fields of clouds laid out as ``fields`` (name, offset,
+    datatype, count) with ``point_step``; TableError for a layout it cannot trust. A stream repeats one
+    layout, so each is checked once."""
+    by_name = {name: (offset, code, count) for name, offset, code, count in fields}
+    names, formats, offsets = [], [], []
     for name, code in schema:
-        f = by_name.get(name)
-        if f is None:
+        if name not in by_name:
             if name in required:
                 raise TableError(f"missing field {name!r}")
             continue
-        if int(f.datatype) != code:
-            raise TableError(f"field {name!r} has datatype {int(f.datatype)}, expected {code}")
-        if int(f.count) not in (0, 1):
-            raise TableError(f"field {name!r} has count {int(f.count)}, expected 1")
-        size = np.dtype(DTYPES[code]).itemsize
-        if int(f.offset) < 0:
-            raise TableError(f"field {name!r} has a negative offset {int(f.offset)}")
-        if int(f.offset) + size > step:
-            raise TableError(f"field {name!r} at offset {int(f.offset)} runs past point_step {step}")
-        if rows == 0:
-            out[name] = np.zeros(0, DTYPES[code])
-            continue
-        view = np.ndarray((rows,), dtype=DTYPES[code], buffer=buf, offset=int(f.offset), strides=(step,))
-        out[name] = view.copy()
-    return out
+        offset, datatype, count = by_name[name]
+        if datatype != code:
+            raise TableError(f"field {name!r} has datatype {datatype}, expected {code}")
+        if count not in (0, 1):
+            raise TableError(f"field {name!r} has count {count}, expected 1")
+        if offset < 0:
+            raise TableError(f"field {name!r} has a negative offset {offset}")
+        if offset + np.dtype(DTYPES[code]).itemsize > step:
+            raise TableError(f"field {name!r} at offset {offset} runs past point_step {step}")
+        names.append(name)
+        formats.append(DTYPES[code])
+        offsets.append(offset)
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": max(step, 1)})

@@ -120,7 +120,7 @@ class PredictorNode(Node):
 
     # --- input -------------------------------------------------------------------------------------
     def on_cloud(self, msg: PointCloud2) -> None:
-        self.accept(lambda: (msg.header, *tables.read_tracks(msg)[:2]))
+        self.accept(lambda: (msg.header, *tables.read_track_positions(msg)))
 
     def on_markers(self, msg: MarkerArray) -> None:
         self.accept(lambda: tables.read_marker_tracks(msg))

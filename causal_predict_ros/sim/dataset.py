@@ -30,6 +30,9 @@ SHARD_KEYS = ("positions", "velocities", "goals", "present", "leader", "trajecto
               "cf_trajectories", "effects", "direct", "category")
 # What every dataset holds; a converted bag holds no simulator state, and labels only when it recorded them.
 REQUIRED_KEYS = ("present", "trajectories")
+# A converted bag's shards hold windows, each with the agents complete enough to be an ego ("complete");
+# they are loaded as one scene per (window, complete agent), see scenes_of_windows.
+WINDOW_KEY = "complete"
 SLOT_AXES = {"neighbors": (3,), "cf_trajectories": (2,), "effects": (2,), "direct": (2,), "category": (2,)}
 
 
@@ -194,12 +197,33 @@ def load(path: Path) -> dict:
         missing = [k for k in REQUIRED_KEYS if k not in arrays]
         if missing:
             raise DatasetError(f"{f}: not a dataset shard (no {', '.join(missing)})")
+        if WINDOW_KEY in arrays:
+            arrays = scenes_of_windows(arrays)
         parts.append({k: arrays[k] for k in SHARD_KEYS if k in arrays})
     keys = [k for k in SHARD_KEYS if k in parts[0]]
     if any(sorted(p) != sorted(keys) for p in parts):
         raise DatasetError(f"{path}: shards disagree on the arrays they hold")
     N = max(p["present"].shape[1] for p in parts)
     return {k: np.concatenate([_pad_slots(k, p[k], N) for p in parts]) for k in keys}
+
+
+def scenes_of_windows(windows: dict) -> dict:
+    """A shard of windows (W, n) as scenes, one per (window, complete agent): that agent in slot 0, the
+    window's other agents after it in their order, and the effect matrices reordered alike (``ids`` and
+    ``stamp``, when the windows have them, say which agents and window each scene came from)."""
+    w, ego = np.nonzero(windows[WINDOW_KEY])
+    slot = np.arange(windows["present"].shape[1])[None]
+    e = ego[:, None]
+    order = np.where(slot == 0, e, np.where(slot <= e, slot - 1, slot))      # (S, n): window slot of each
+    scenes = {key: windows[key][w[:, None], order] for key in ("trajectories", "present", "ids") if key in windows}
+    if "stamp" in windows:
+        scenes["stamp"] = windows["stamp"][w]
+    for key in ("effects", "category"):
+        if key in windows:
+            scenes[key] = windows[key][w[:, None, None], order[:, :, None], order[:, None, :]]
+    if "category" in scenes:
+        scenes["direct"] = scenes["category"] == DIRECT_CAUSAL
+    return scenes
 
 
 def _pad_slots(key: str, a: np.ndarray, n: int) -> np.ndarray:

@@ -18,13 +18,44 @@ from ..errors import DatasetError
 from . import dataset
 
 
+class PresentRemoval:
+    """The counterfactual scenes of a dataset with ``present`` removals and no simulated counterfactual
+    futures (a converted bag): ``[s, j]`` is scene s's factual past without agent j, futures NaN. Made
+    when indexed, never stored (n x n x 20 x 2 floats a scene). Supports what training and evaluation
+    ask of ``SceneSet.cf``: ``cf[scenes]`` (a subset) and ``cf[scenes, agents, ...]`` (paired integers
+    or index arrays, then any further index)."""
+
+    def __init__(self, trajectories: np.ndarray):
+        self.trajectories = trajectories                  # (S, N, 20, 2)
+        S, N = trajectories.shape[:2]
+        self.shape = (S, N, N) + trajectories.shape[2:]
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, key):
+        if not isinstance(key, tuple):
+            return PresentRemoval(self.trajectories[key])
+        scenes, agents, *rest = key
+        scenes, agents = np.asarray(scenes), np.asarray(agents)
+        one = scenes.ndim == agents.ndim == 0
+        scenes, agents = np.atleast_1d(scenes), np.atleast_1d(agents)
+        if scenes.ndim != 1 or agents.shape != scenes.shape:
+            raise IndexError("PresentRemoval takes paired scenes and agents (integers or 1-d arrays)")
+        out = self.trajectories[scenes].copy()
+        out[np.arange(len(scenes)), agents] = np.nan
+        out[:, :, OBS_FRAMES:] = np.nan
+        out = out[(slice(None), *rest)]
+        return out[0] if one else out
+
+
 @dataclass
 class SceneSet:
     """Scenes as arrays (S scenes, N slots)."""
     past: np.ndarray        # (S, N, 8, 2) float32, NaN where absent
     future: np.ndarray      # (S, N, 12, 2)
     present: np.ndarray     # (S, N) bool
-    cf: np.ndarray | None   # (S, N, N, 20, 2): [s, j] the scene without agent j
+    cf: np.ndarray | PresentRemoval | None   # (S, N, N, 20, 2): [s, j] the scene without agent j
     effects: np.ndarray | None   # (S, N, N)
     category: np.ndarray | None  # (S, N, N)
     removal: str | None = None
@@ -51,6 +82,9 @@ def load_scenes(path: Path, with_counterfactuals: bool = True) -> SceneSet:
         except json.JSONDecodeError as e:
             raise DatasetError(f"{manifest} is not valid JSON ({e})") from None
         removal = meta.get("removal") if isinstance(meta, dict) else None
+    cf = data.get("cf_trajectories")
+    if cf is None and "effects" in data and removal == "present":
+        cf = PresentRemoval(traj)
     return SceneSet(past=traj[:, :, :OBS_FRAMES], future=traj[:, :, OBS_FRAMES:], present=data["present"],
-                    cf=data.get("cf_trajectories") if with_counterfactuals else None, effects=data.get("effects"),
+                    cf=cf if with_counterfactuals else None, effects=data.get("effects"),
                     category=data.get("category"), removal=removal)

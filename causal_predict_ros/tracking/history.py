@@ -16,13 +16,12 @@ The predictor node feeds every accepted tracks frame to :meth:`TrackHistory.upda
 """
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from ..constants import FRAME_DT as GRID
 from ..constants import OBS_FRAMES as OBS
 from ..errors import FrameError
+from . import kernels
 
 MAX_COORDINATE = 1e4   # m: a default bound on |x| and |y|; beyond it a number is not a position
 
@@ -38,34 +37,79 @@ def check_frame(ids, positions, max_coordinate: float = MAX_COORDINATE) -> tuple
     positions = np.asarray(positions, dtype=np.float64)
     if positions.shape != (len(ids), 2):
         raise FrameError(f"positions must be ({len(ids)}, 2), got {positions.shape}")
-    if not np.isfinite(positions).all():
-        raise FrameError("non-finite position")
-    if len(positions) and np.abs(positions).max() > max_coordinate:
+    if not (np.abs(positions) <= max_coordinate).all():        # one pass: also false for NaN and inf
+        if not np.isfinite(positions).all():
+            raise FrameError("non-finite position")
         raise FrameError(f"coordinate {np.abs(positions).max():.3g} m beyond the bound of {max_coordinate:g} m")
-    if len(np.unique(ids)) != len(ids):
+    if len(set(ids.tolist())) != len(ids):
         raise FrameError("duplicate ids in one frame")
     return ids.astype(np.int64), positions
 
 
+INITIAL_ROWS, INITIAL_SAMPLES = 64, 64     # grown by doubling when a crowd or a rate needs more
+
+
 class TrackHistory:
+    """The tracks' samples in arrays, a row per track, so that a frame's update and a grid's resampling
+    are a few array operations whatever the number of agents (the node and ``bag convert`` run them on
+    every frame)."""
+
     def __init__(self, max_gap: float = 1.0, forget_after: float = 2.0, reset_jump: float = 1.0,
                  keep: float = OBS * GRID + 1.0, confirm_jump: int = 3, max_tracks: int = 2000,
                  max_coordinate: float = MAX_COORDINATE):
         self.max_gap, self.forget_after, self.reset_jump, self.keep = max_gap, forget_after, reset_jump, keep
         self.confirm_jump, self.max_tracks, self.max_coordinate = confirm_jump, max_tracks, max_coordinate
-        self.tracks: dict[int, deque] = {}
-        self.last_seen: dict[int, float] = {}
+        self.resets = 0
+        self.reset()
+
+    def reset(self) -> None:
+        self._id = np.zeros(INITIAL_ROWS, np.int64)                  # row -> track id (any int64)
+        self._used = np.zeros(INITIAL_ROWS, bool)                    # rows holding a track
+        self._t = np.full((INITIAL_ROWS, INITIAL_SAMPLES), np.inf)   # sample stamps, oldest first, inf after
+        self._xy = np.zeros((INITIAL_ROWS, INITIAL_SAMPLES, 2))
+        self._count = np.zeros(INITIAL_ROWS, np.int64)               # samples stored in each row
+        self._last = np.full(INITIAL_ROWS, np.inf)                   # each track's newest stamp; inf: free
+        self._index_ids = np.zeros(0, np.int64)                      # the rows in use, by ascending id
+        self._index_rows = np.zeros(0, np.int64)
         self.newest: float | None = None
         self.newest_ids = np.zeros(0, np.int64)
         self.jump: list[tuple[float, np.ndarray, np.ndarray]] = []   # frames of an older timeline, unconfirmed
-        self.resets = 0
 
-    def reset(self) -> None:
-        self.tracks.clear()
-        self.last_seen.clear()
-        self.newest = None
-        self.newest_ids = np.zeros(0, np.int64)
-        self.jump = []
+    def __len__(self) -> int:
+        return len(self._index_ids)
+
+    def ids(self) -> np.ndarray:
+        """The ids of every track remembered, ascending."""
+        return self._index_ids.copy()
+
+    def _rows_of(self, ids: np.ndarray) -> np.ndarray:
+        rows = np.empty(len(ids), np.int64)
+        kernels.lookup(self._index_ids, self._index_rows, ids, rows)
+        return rows
+
+    def _reindex(self) -> None:
+        used = np.flatnonzero(self._used)
+        order = np.argsort(self._id[used])
+        self._index_ids, self._index_rows = self._id[used][order], used[order]
+
+    def samples(self, i: int) -> np.ndarray:
+        """(k, 3) rows of (stamp, x, y) that track ``i`` keeps (none older than ``keep`` before its newest);
+        empty for an id without a track."""
+        row = int(self._rows_of(np.array([i], np.int64))[0])
+        if row < 0:
+            return np.zeros((0, 3))
+        kept = slice(int(self._first_kept(np.array([row]))[0]), int(self._count[row]))
+        return np.column_stack([self._t[row, kept], self._xy[row, kept]])
+
+    def oldest_stamp(self) -> float | None:
+        """The oldest sample any track keeps (None without tracks)."""
+        rows = np.flatnonzero(self._used)
+        return float(self._t[rows, self._first_kept(rows)].min()) if len(rows) else None
+
+    def _first_kept(self, rows: np.ndarray) -> np.ndarray:
+        """Per row, the index of its first sample no older than ``keep`` before the track's newest: the
+        older ones are dropped lazily, when a row runs out of room."""
+        return (self._t[rows] < (self._last[rows] - self.keep)[:, None]).sum(1)
 
     def update(self, stamp: float, ids, positions) -> None:
         """Add one frame (the agents seen at ``stamp``, seconds). Raises FrameError (StaleFrame for one
@@ -104,22 +148,56 @@ class TrackHistory:
         return len(self.jump) >= self.confirm_jump
 
     def _add(self, stamp: float, ids: np.ndarray, positions: np.ndarray) -> None:
-        for i, p in zip(ids.tolist(), positions):
-            if i in self.last_seen and stamp - self.last_seen[i] > self.forget_after:
-                del self.tracks[i]
-            track = self.tracks.setdefault(i, deque())
-            track.append((stamp, p[0], p[1]))
-            while track and track[0][0] < stamp - self.keep:
-                track.popleft()
-            self.last_seen[i] = stamp
-        for i in [i for i, t in self.last_seen.items() if stamp - t > self.forget_after]:
-            del self.tracks[i], self.last_seen[i]
-        if len(self.tracks) > self.max_tracks:
-            current = set(ids.tolist())
-            by_age = sorted((t, i) for i, t in self.last_seen.items() if i not in current)
-            for _, i in by_age[:len(self.tracks) - self.max_tracks]:
-                del self.tracks[i], self.last_seen[i]
+        # Tracks unseen for longer than forget_after are forgotten first, so that one of their ids in this
+        # frame starts a fresh history.
+        if stamp - self._last.min() > self.forget_after:               # (a free row's last is inf)
+            self._forget(np.flatnonzero(stamp - self._last > self.forget_after))
+        rows = np.empty(len(ids), np.int64)
+        while (done := kernels.append(self._t, self._xy, self._count, self._last, self._index_ids,
+                                      self._index_rows, ids, stamp, positions, rows)) != kernels.APPENDED:
+            if done == kernels.NEW_IDS:
+                self._new_rows(ids[rows < 0])
+            else:
+                self._make_room()
+        if len(self) > self.max_tracks:      # the least recently seen go, never this frame's agents
+            others = np.flatnonzero(self._last < stamp)              # in use and not in this frame
+            oldest = others[np.lexsort((self._id[others], self._last[others]))]
+            self._forget(oldest[:len(self) - self.max_tracks])
         self.newest, self.newest_ids = stamp, ids
+
+    def _forget(self, rows: np.ndarray) -> None:
+        self._used[rows], self._count[rows], self._last[rows] = False, 0, np.inf
+        self._t[rows] = np.inf
+        self._reindex()
+
+    def _new_rows(self, ids: np.ndarray) -> None:
+        """Rows for tracks ``ids``, which have none."""
+        free = np.flatnonzero(~self._used)
+        if len(free) < len(ids):                  # double the rows
+            n = len(self._id)
+            grow = max(n, len(ids) - len(free))
+            self._id = np.r_[self._id, np.zeros(grow, np.int64)]
+            self._used = np.r_[self._used, np.zeros(grow, bool)]
+            self._t = np.vstack([self._t, np.full((grow, self._t.shape[1]), np.inf)])
+            self._xy = np.vstack([self._xy, np.zeros((grow,) + self._xy.shape[1:])])
+            self._count = np.r_[self._count, np.zeros(grow, np.int64)]
+            self._last = np.r_[self._last, np.full(grow, np.inf)]
+            free = np.flatnonzero(~self._used)
+        self._id[free[:len(ids)]], self._used[free[:len(ids)]] = ids, True
+        self._reindex()
+
+    def _make_room(self) -> None:
+        """Drop every row's samples older than ``keep``; double the samples a row holds if that leaves a
+        row more than half full (so that this runs once per many frames, whatever the rate)."""
+        drop = self._first_kept(np.arange(len(self._id)))
+        cols = np.arange(self._t.shape[1])
+        take = np.minimum(cols + drop[:, None], len(cols) - 1)
+        self._t = np.where(cols < (self._count - drop)[:, None], np.take_along_axis(self._t, take, 1), np.inf)
+        self._xy = np.take_along_axis(self._xy, take[..., None], 1)
+        self._count -= drop
+        if self._count.max() > len(cols) // 2:
+            self._t = np.hstack([self._t, np.full_like(self._t, np.inf)])
+            self._xy = np.hstack([self._xy, np.zeros_like(self._xy)])
 
     def window(self) -> tuple[np.ndarray, np.ndarray]:
         """ids (n,) of the newest frame's agents and their histories (n, 8, 2) on the 0.4 s grid ending at
@@ -132,22 +210,12 @@ class TrackHistory:
     def resample(self, ids, end: float, steps: int) -> np.ndarray:
         """Positions (n, steps, 2) of the tracks ``ids`` on the 0.4 s grid of ``steps`` points ending at
         ``end``, by the rules above; NaN for an id without a track. ``window`` is this at the newest stamp;
-        ``bag convert`` asks for past grids too."""
-        out = np.full((len(ids), steps, 2), np.nan)
+        ``bag convert`` asks for past grids too. Linear interpolation as ``np.interp`` computes it, between
+        the two samples around each grid point (the first and last samples hold within 1 µs of the ends)."""
+        rows = self._rows_of(np.asarray(ids, np.int64).reshape(-1))
         grid = end - GRID * np.arange(steps - 1, -1, -1)
-        for row, i in enumerate(np.asarray(ids).tolist()):
-            track = self.tracks.get(i)
-            if track is None or track[0][0] > grid[-1] + 1e-6 or track[-1][0] < grid[0] - 1e-6:
-                continue                                      # no sample within the grid's span
-            s = np.array(track)                               # (k, 3): t, x, y
-            t = s[:, 0]
-            k = np.minimum(np.maximum(np.searchsorted(t, grid), 1), max(len(t) - 1, 1))
-            inside = (grid >= t[0] - 1e-6) & (grid <= t[-1] + 1e-6)
-            if len(t) > 1:
-                inside &= (t[k] - t[k - 1]) <= self.max_gap + 1e-9
-            out[row, :, 0] = np.interp(grid, t, s[:, 1])
-            out[row, :, 1] = np.interp(grid, t, s[:, 2])
-            out[row, ~inside] = np.nan
+        out = np.full((len(rows), steps, 2), np.nan)
+        kernels.resample(self._t, self._xy, self._count, self._last, rows, grid, self.keep, self.max_gap, out)
         return out
 
 

@@ -92,27 +92,32 @@ class OnlinePredictor:
         (x, y): the robot joins the frame as agent ROBOT_ID and is the centre a large frame is cut around."""
         centre, cut = self.update(stamp, ids, positions, robot)
         ids, hist = self.history.window()
+        if centre is None:                      # the frame passed its checks: (n, 2) finite positions
+            centre = frame_centre(np.asarray(positions, np.float64))
         return Window(stamp, ids, hist, centre, cut)
 
-    def update(self, stamp: float, ids, positions, robot=None) -> tuple[np.ndarray, bool]:
+    def update(self, stamp: float, ids, positions, robot=None) -> tuple[np.ndarray | None, bool]:
         """:meth:`add` without building the window (bag convert reads the histories its own way); returns
-        the centre and whether the frame was cut."""
+        the centre (None where the frame was not cut and there is no robot: nothing needed it) and whether
+        the frame was cut."""
         anonymous = ids is None
         positions = np.asarray(positions, np.float64)
         ids, positions = check_frame(np.arange(len(positions)) if anonymous else ids, positions,
                                      self.limits.max_coordinate)
-        if robot is None:
-            centre = frame_centre(positions)
-        else:                                   # the robot joins the frame: the same checks as its agents
+        centre = None
+        if robot is not None:                   # the robot joins the frame: the same checks as its agents
             centre = np.asarray(robot, np.float64).reshape(2)
             check_frame([ROBOT_ID], centre[None], self.limits.max_coordinate)
             if not anonymous and ROBOT_ID in ids:
                 raise FrameError(f"a tracked agent has the robot's reserved id {ROBOT_ID}")
-        keep = nearest(positions, centre, self.limits.max_agents)
-        cut = len(keep) < len(positions)
-        positions = positions[keep]
+        cut = len(positions) > self.limits.max_agents
+        if cut:
+            centre = frame_centre(positions) if centre is None else centre
+            keep = nearest(positions, centre, self.limits.max_agents)
+            ids, positions = ids[keep], positions[keep]
         before = self.associator.snapshot()
-        ids = self.associator.assign(stamp, positions) if anonymous else ids[keep]
+        if anonymous:
+            ids = self.associator.assign(stamp, positions)
         if robot is not None:
             ids, positions = np.append(ids, ROBOT_ID), np.vstack([positions, centre])
         try:

@@ -22,7 +22,7 @@ from ..files import write_json
 from ..model import checkpoint
 from ..model.autobots import Forecaster, ModelConfig
 from ..model.predictor import Predictor
-from ..sim.scene_set import SceneSet, load_scenes
+from ..sim.scene_set import PresentRemoval, SceneSet, load_scenes
 from . import losses
 from .config import TrainConfig
 from .data import batches, counterfactual_batch, to_tensors
@@ -147,8 +147,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     val = load_scenes(Path(cfg.val_data))
     if cfg.select_on == "ace" and (val.cf is None or val.effects is None):
         raise DatasetError(f"{cfg.val_data}: no causal labels to select on ACE; use select_on: ade")
-    if cfg.method in ("augment", "counterfactual") and train.cf is not None and \
-            not np.isfinite(train.cf[:64, :, :, OBS_FRAMES:]).any():      # a sample: bag data never has them
+    if cfg.method in ("augment", "counterfactual") and isinstance(train.cf, PresentRemoval):
         # A converted bag's counterfactual scenes have pasts only: nothing for these methods to train on.
         raise DatasetError(f"{cfg.train_data}: its counterfactual scenes have no futures; method {cfg.method} "
                            f"needs simulated datasets")

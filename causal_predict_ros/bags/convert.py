@@ -23,16 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import NO_LABEL, OBS_FRAMES
-from ..errors import BagError, TableError
+from ..errors import BagError
 from ..files import write_json, write_npz
-from ..io import table
 from ..sim.dataset import SHARD_SIZE, shard_name
-from . import bagio, formats
+from . import bagio, decode, formats
+from .decode import stamp_of
 from .windows import Window, WindowBuilder
-
-
-def stamp_of(header) -> float:
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
 class GroundTruth:
@@ -40,9 +36,6 @@ class GroundTruth:
 
     def __init__(self) -> None:
         self.by_stamp: dict[int, dict] = {}
-
-    def add(self, msg) -> None:
-        self.by_stamp[round(stamp_of(msg.header) * 1000)] = table.unpack(msg, table.EFFECTS)
 
     def at(self, stamp: float, tolerance_ms: int = 50) -> dict | None:
         key = round(stamp * 1000)
@@ -59,7 +52,7 @@ def window_arrays(window: Window, truth: dict | None) -> dict:
     points: each is the ego of one training scene when the dataset is loaded, see ``sim.dataset``) and,
     given the ground truth's table columns (no rows: a window whose ground truth never came), the effect
     matrix among them."""
-    traj = window.trajectories.astype(np.float32)
+    traj = window.trajectories
     seen = np.isfinite(traj[..., 0])
     # An agent seen only in the future part is kept for its track, but is no agent of the scene: the
     # model never saw it, so it is neither a prediction target nor a counterfactual removal.
@@ -112,12 +105,15 @@ def convert(bag: Path, out: Path, topic: str | None = None, stride: int = 1, pro
             raise BagError(f"topic {track.topic}: {track.msgtype} is not a track format")
         gt = [c for c in reader.connections if c.topic == bagio.GROUND_TRUTH_TOPIC]
         bagio.check_types(reader, [track, *gt])
+        # Ground truth labels the points of one 0.4 s grid: the windows are laid on that grid.
+        phase = next((stamp_of(m.header) for _, _, m in bagio.messages(reader, gt)), None) if gt else None
+        total = sum(c.msgcount for c in [track, *gt])
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
         except OSError as e:
             raise BagError(f"{out}: cannot write here ({e.strerror})") from None
         try:
-            stats = _convert(reader, track, gt, tmp, stride, progress)
+            stats = _convert(bag, track, bool(gt), total, phase, tmp, stride, progress)
             stats.update(bag=str(bag), topic=track.topic, format=track.msgtype)
             write_json(tmp / "manifest.json", {"source": "bag", "bag": str(bag), "topic": track.topic,
                                                "format": track.msgtype, "stride": stride, "layout": "windows",
@@ -144,10 +140,9 @@ class Writer:
         self.newest_truth = -np.inf
         self.counts = {"windows": 0, "labelled_windows": 0, "scenes": 0, "shards": 0}
 
-    def add_truth(self, msg) -> None:
-        """A ground-truth message (TableError when malformed)."""
-        self.truth.add(msg)
-        self.newest_truth = max(self.newest_truth, stamp_of(msg.header))
+    def add_truth(self, truth: decode.Truth) -> None:
+        self.truth.by_stamp[round(truth.stamp * 1000)] = truth.columns
+        self.newest_truth = max(self.newest_truth, truth.stamp)
 
     def release(self, now: float, final: bool = False) -> None:
         waiting = self.waiting
@@ -171,34 +166,27 @@ class Writer:
             self.counts["shards"] += 1
 
 
-def _convert(reader, track, gt, folder: Path, stride: int, progress: bool) -> dict:
+def _convert(bag: Path, track, labelled: bool, total: int, phase: float | None, folder: Path, stride: int,
+             progress: bool) -> dict:
     from tqdm import tqdm
-    # Ground truth labels the points of one 0.4 s grid: the windows are laid on that grid.
-    phase = next((stamp_of(m.header) for _, _, m in bagio.messages(reader, gt)), None) if gt else None
-    builder, writer = WindowBuilder(stride, phase=phase), Writer(folder, labelled=bool(gt))
+    builder, writer = WindowBuilder(stride, phase=phase), Writer(folder, labelled)
     malformed = 0
-    bar = tqdm(total=sum(c.msgcount for c in [track, *gt]), desc="bag convert", unit="msg", disable=not progress,
-               file=sys.stderr, mininterval=0.5)
-    for k, (conn, _, msg) in enumerate(bagio.messages(reader, [track, *gt])):
+    bar = tqdm(total=total, desc="bag convert", unit="msg", disable=not progress, file=sys.stderr)
+    truth_topics = [bagio.GROUND_TRUTH_TOPIC] if labelled else []
+    for k, event in enumerate(decode.decoded(bag, track.topic, truth_topics), 1):
         if k % 256 == 0:
-            bar.update(256 if k else 0)
-        if conn is not track:                 # ground truth
-            try:
-                writer.add_truth(msg)
-            except TableError:
-                malformed += 1
+            bar.update(256)
+        if isinstance(event, decode.Frame):
+            windows = builder.add(event.stamp, event.ids, event.positions)
+            if windows or writer.waiting:
+                writer.waiting.extend(windows)
+                writer.release(event.stamp)
+        elif isinstance(event, decode.Truth):
+            writer.add_truth(event)
             writer.release(builder.online.history.newest or -np.inf)
-            continue
-        try:
-            header, ids, pos = formats.read_frame(conn.msgtype, msg)
-        except TableError:
+        else:
             malformed += 1
-            continue
-        stamp = stamp_of(header)
-        windows = builder.add(stamp, ids, pos)
-        if windows or writer.waiting:
-            writer.waiting.extend(windows)
-            writer.release(stamp)
+    bar.update(total - bar.n)
     bar.close()
     writer.release(np.inf, final=True)
     counts = writer.counts

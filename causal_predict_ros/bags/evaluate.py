@@ -20,7 +20,7 @@ from ..evaluation.online import OnlineScorer
 from ..files import write_json
 from ..io import crowd
 from . import bagio, formats
-from .convert import stamp_of
+from .decode import stamp_of
 
 
 def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = True, progress: bool = True,

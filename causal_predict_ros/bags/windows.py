@@ -18,6 +18,7 @@ import numpy as np
 
 from ..constants import FRAME_DT, N_FRAMES, OBS_FRAMES
 from ..errors import FrameError, UsageError
+from ..tracking import kernels
 from ..tracking.history import TrackHistory
 from ..tracking.online import Limits, OnlinePredictor
 
@@ -26,60 +27,69 @@ from ..tracking.online import Limits, OnlinePredictor
 class Window:
     end_of_past: float          # stamp of the last observed grid point (s)
     ids: np.ndarray             # (n,) agent ids
-    trajectories: np.ndarray    # (n, 20, 2): 8 observed, 12 future grid points; NaN where not observed
+    trajectories: np.ndarray    # (n, 20, 2) float32: 8 observed, 12 future grid points; NaN where not observed
 
 
 class GridPoints:
-    """The last 20 grid points of every track, a column per track id (rows are a ring, oldest first from
-    ``count % 20``): each new point is one row written, each window a few array operations, however
-    many agents there are (consecutive windows share 19 of their 20 points)."""
+    """The last 20 grid points of every track, a row per track id (the 20 points are a ring, oldest first
+    from ``count % 20``): each new point is one column written, each window a few array operations,
+    however many agents there are (consecutive windows share 19 of their 20 points)."""
 
     def __init__(self) -> None:
         self.reset()
 
     def reset(self) -> None:
-        self.column: dict[int, int] = {}
-        self.ids = np.full(64, -1, np.int64)                   # column -> track id; -1: unused so far
-        self.xy = np.full((N_FRAMES, 64, 2), np.nan)
+        self.ids = np.zeros(64, np.int64)                       # row -> track id
+        self.rows = 0                                          # rows in use
+        self.index_ids, self.index_rows = np.zeros(0, np.int64), np.zeros(0, np.int64)   # by ascending id
+        self.xy = np.full((64, N_FRAMES, 2), np.nan, np.float32)
         self.stamps = np.full(N_FRAMES, np.nan)
         self.count = 0                                         # points added since the reset
 
     def add(self, stamp: float, ids: np.ndarray, at: np.ndarray) -> None:
         """The point at ``stamp``: positions (n, 2) of the tracks ``ids``, NaN where a track has none."""
-        found = [self.column.get(i, -1) for i in ids.tolist()]
-        if -1 in found:
-            found = self._new_columns(ids.tolist())
-        row = self.count % N_FRAMES
-        self.xy[row] = np.nan
-        self.xy[row, found] = at
-        self.stamps[row] = stamp
+        rows = np.empty(len(ids), np.int64)
+        kernels.lookup(self.index_ids, self.index_rows, ids, rows)
+        if len(rows) and rows.min() < 0:
+            rows = self._new_rows(ids, rows)
+        point = self.count % N_FRAMES
+        self.xy[:, point] = np.nan
+        self.xy[rows, point] = at
+        self.stamps[point] = stamp
         self.count += 1
 
-    def _new_columns(self, ids: list[int]) -> list[int]:
-        new = [i for i in ids if i not in self.column]
-        if len(self.column) + len(new) > len(self.ids):
-            # Keep the columns of tracks seen in the last 20 points, and room for as many again.
-            seen = np.flatnonzero(np.isfinite(self.xy[..., 0]).any(0))
+    def _new_rows(self, ids: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        new = ids[rows < 0]
+        if self.rows + len(new) > len(self.ids):
+            # Keep the rows of tracks seen in the last 20 points, and room for as many again.
+            seen = np.flatnonzero(np.isfinite(self.xy[:self.rows, :, 0]).any(1))
             size = 2 * (len(seen) + len(new)) + 64
-            kept_ids, kept_xy = self.ids[seen], self.xy[:, seen]
-            self.ids, self.xy = np.full(size, -1, np.int64), np.full((N_FRAMES, size, 2), np.nan)
-            self.ids[:len(seen)], self.xy[:, :len(seen)] = kept_ids, kept_xy
-            self.column = {i: c for c, i in enumerate(kept_ids.tolist())}
-            new = [i for i in ids if i not in self.column]
-        start = len(self.column)
-        self.column.update((i, start + k) for k, i in enumerate(new))
-        self.ids[start:start + len(new)] = new
-        return [self.column[i] for i in ids]
+            self.ids = np.r_[self.ids[seen], np.zeros(size - len(seen), np.int64)]
+            self.xy = np.r_[self.xy[seen], np.full((size - len(seen), N_FRAMES, 2), np.nan, np.float32)]
+            self.rows = len(seen)
+            self._reindex()
+            kernels.lookup(self.index_ids, self.index_rows, ids, rows)
+            new = ids[rows < 0]
+        self.ids[self.rows:self.rows + len(new)] = new
+        self.rows += len(new)
+        self._reindex()
+        kernels.lookup(self.index_ids, self.index_rows, ids, rows)
+        return rows
+
+    def _reindex(self) -> None:
+        self.index_rows = np.argsort(self.ids[:self.rows])
+        self.index_ids = self.ids[self.index_rows]
 
     def window(self) -> Window | None:
         """The last 20 points as a window: every track seen at any of them, in id order."""
-        order = (self.count + np.arange(N_FRAMES)) % N_FRAMES
-        seen = np.flatnonzero(np.isfinite(self.xy[..., 0]).any(0))
+        seen = self.index_rows[np.isfinite(self.xy[self.index_rows, :, 0]).any(1)]     # in id order
         if not len(seen):
             return None
-        seen = seen[np.argsort(self.ids[seen])]
-        traj = self.xy[order][:, seen].transpose(1, 0, 2).copy()
-        return Window(float(self.stamps[order[OBS_FRAMES - 1]]), self.ids[seen], traj)
+        oldest = self.count % N_FRAMES
+        traj = self.xy[seen]
+        if oldest:
+            traj = np.concatenate([traj[:, oldest:], traj[:, :oldest]], 1)
+        return Window(float(self.stamps[(oldest + OBS_FRAMES - 1) % N_FRAMES]), self.ids[seen], traj)
 
 
 class WindowBuilder:

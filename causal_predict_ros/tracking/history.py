@@ -37,13 +37,15 @@ def check_frame(ids, positions, max_coordinate: float = MAX_COORDINATE) -> tuple
     positions = np.asarray(positions, dtype=np.float64)
     if positions.shape != (len(ids), 2):
         raise FrameError(f"positions must be ({len(ids)}, 2), got {positions.shape}")
-    if not (np.abs(positions) <= max_coordinate).all():        # one pass: also false for NaN and inf
-        if not np.isfinite(positions).all():
-            raise FrameError("non-finite position")
+    ids = ids.astype(np.int64, copy=False)
+    fault = kernels.check(ids, positions, float(max_coordinate))
+    if fault == kernels.NOT_FINITE:
+        raise FrameError("non-finite position")
+    if fault == kernels.TOO_FAR:
         raise FrameError(f"coordinate {np.abs(positions).max():.3g} m beyond the bound of {max_coordinate:g} m")
-    if len(set(ids.tolist())) != len(ids):
+    if fault == kernels.DUPLICATE:
         raise FrameError("duplicate ids in one frame")
-    return ids.astype(np.int64), positions
+    return ids, positions
 
 
 INITIAL_ROWS, INITIAL_SAMPLES = 64, 64     # grown by doubling when a crowd or a rate needs more
@@ -150,12 +152,12 @@ class TrackHistory:
     def _add(self, stamp: float, ids: np.ndarray, positions: np.ndarray) -> None:
         # Tracks unseen for longer than forget_after are forgotten first, so that one of their ids in this
         # frame starts a fresh history.
-        if stamp - self._last.min() > self.forget_after:               # (a free row's last is inf)
-            self._forget(np.flatnonzero(stamp - self._last > self.forget_after))
         rows = np.empty(len(ids), np.int64)
-        while (done := kernels.append(self._t, self._xy, self._count, self._last, self._index_ids,
-                                      self._index_rows, ids, stamp, positions, rows)) != kernels.APPENDED:
-            if done == kernels.NEW_IDS:
+        while (done := kernels.append(self._t, self._xy, self._count, self._last, self._index_ids, self._index_rows,
+                                      ids, stamp, positions, rows, self.forget_after)) != kernels.APPENDED:
+            if done == kernels.STALE:
+                self._forget(np.flatnonzero(stamp - self._last > self.forget_after))
+            elif done == kernels.NEW_IDS:
                 self._new_rows(ids[rows < 0])
             else:
                 self._make_room()
@@ -187,15 +189,15 @@ class TrackHistory:
         self._reindex()
 
     def _make_room(self) -> None:
-        """Drop every row's samples older than ``keep``; double the samples a row holds if that leaves a
-        row more than half full (so that this runs once per many frames, whatever the rate)."""
+        """Drop every row's samples older than ``keep``; double the samples a row holds while that leaves
+        a row more than a quarter full (so that this runs once per many frames, whatever the rate)."""
         drop = self._first_kept(np.arange(len(self._id)))
         cols = np.arange(self._t.shape[1])
         take = np.minimum(cols + drop[:, None], len(cols) - 1)
         self._t = np.where(cols < (self._count - drop)[:, None], np.take_along_axis(self._t, take, 1), np.inf)
         self._xy = np.take_along_axis(self._xy, take[..., None], 1)
         self._count -= drop
-        if self._count.max() > len(cols) // 2:
+        while self._count.max() > self._t.shape[1] // 4:
             self._t = np.hstack([self._t, np.full_like(self._t, np.inf)])
             self._xy = np.hstack([self._xy, np.zeros_like(self._xy)])
 

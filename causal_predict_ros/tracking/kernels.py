@@ -6,10 +6,28 @@ numba's cache, when imported, never on a node's first frame.
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 IDS, SAMPLES, XY, F8 = "int64[:]", "float64[:, :]", "float64[:, :, :]", "float64"
-NEW_IDS, NO_ROOM, APPENDED = 0, 1, 2        # what append did
+NEW_IDS, NO_ROOM, STALE, APPENDED = 0, 1, 2, 3        # what append did
+VALID, NOT_FINITE, TOO_FAR, DUPLICATE = 0, 1, 2, 3   # what check found
+
+
+@njit(f"int64({IDS}, float64[:, :], {F8})", cache=True, nogil=True)
+def check(ids, positions, bound):
+    """Whether a frame's positions are finite and within ``bound`` of the origin in x and y, and its ids
+    distinct (the first fault found, else VALID)."""
+    for k in range(positions.shape[0]):
+        for d in range(2):
+            v = positions[k, d]
+            if not abs(v) <= bound:                         # false for NaN too
+                return NOT_FINITE if v != v or abs(v) == np.inf else TOO_FAR
+    ordered = np.sort(ids)
+    for k in range(1, len(ordered)):
+        if ordered[k] == ordered[k - 1]:
+            return DUPLICATE
+    return VALID
 
 
 @njit(f"void({IDS}, {IDS}, {IDS}, {IDS})", cache=True, nogil=True)
@@ -27,12 +45,15 @@ def lookup(index_ids, index_rows, ids, rows):
         rows[k] = index_rows[lo] if lo < len(index_ids) and index_ids[lo] == ids[k] else -1
 
 
-@njit(f"int64({SAMPLES}, {XY}, {IDS}, float64[:], {IDS}, {IDS}, {IDS}, {F8}, float64[:, :], {IDS})",
+@njit(f"int64({SAMPLES}, {XY}, {IDS}, float64[:], {IDS}, {IDS}, {IDS}, {F8}, float64[:, :], {IDS}, {F8})",
       cache=True, nogil=True)
-def append(t, xy, count, last, index_ids, index_rows, ids, stamp, positions, rows):
+def append(t, xy, count, last, index_ids, index_rows, ids, stamp, positions, rows, forget_after):
     """One sample at ``stamp`` for each track of ``ids`` (positions (n, 2) in the same order), their rows
-    left in ``rows``. Writes nothing and says why when an id has no row yet (NEW_IDS) or a row is
-    full (NO_ROOM); APPENDED otherwise."""
+    left in ``rows``. Writes nothing and says why when a track is unseen for longer than ``forget_after``
+    (STALE), an id has no row yet (NEW_IDS) or a row is full (NO_ROOM); APPENDED otherwise."""
+    for r in range(len(last)):
+        if stamp - last[r] > forget_after:                  # (a free row's last is inf)
+            return STALE
     lookup(index_ids, index_rows, ids, rows)
     for k in range(len(rows)):
         if rows[k] < 0:

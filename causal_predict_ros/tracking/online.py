@@ -101,7 +101,6 @@ class OnlinePredictor:
         the centre (None where the frame was not cut and there is no robot: nothing needed it) and whether
         the frame was cut."""
         anonymous = ids is None
-        positions = np.asarray(positions, np.float64)
         ids, positions = check_frame(np.arange(len(positions)) if anonymous else ids, positions,
                                      self.limits.max_coordinate)
         centre = None

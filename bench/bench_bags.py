@@ -2,18 +2,23 @@
 
 A simulated crowd (``density``, about 30 agents) is written as tracks at 10 Hz for 5 and 10 minutes.
 For each bag, in this one run:
-- reference: every message of the track topic read and deserialised with rosbags (AnyReader), nothing else;
-- ``bag convert`` of the same bag (windows of 8 + 12 steps, stride 1), in a fresh process: time and peak
-  resident size, so that the 5- and 10-minute bags show whether memory grows with the bag's length;
+- reference: every message of the track topic read and deserialised with rosbags (AnyReader), nothing
+  else, in the same process as the conversion it is compared with, alternating with it ``--repeats``
+  times (this machine's timings vary by tens of percent from run to run: the best of each is compared);
+- ``bag convert`` of the same bag (windows of 8 + 12 steps, stride 1) as a function call, modules
+  already imported as for the reference; and once as a command in a fresh process: its wall time and
+  the peak resident size of the process and of its reading process, so that the 5- and 10-minute bags
+  show whether memory grows with the bag's length;
 - ``bag eval`` (forecasts only: no ground truth in these bags), in a fresh process: bag seconds per wall
   second.
 
-    .venv/bin/python bench/bench_bags.py [--minutes 5 10] [--out docs/benchmarks/bags.json]
+    .venv/bin/python bench/bench_bags.py [--minutes 5 10] [--repeats 5] [--out docs/benchmarks/bags.json]
 """
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -60,20 +65,37 @@ def bare_read(path: Path) -> float:
     return time.perf_counter() - t
 
 
-def timed_command(args: list[str]) -> tuple[float, float]:
-    """Wall seconds and peak resident MB of one ``causal-predict`` command in a fresh process."""
+def timed_command(args: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, peak resident MB of the process and of its largest child (convert's reading process)
+    for one ``causal-predict`` command in a fresh process."""
     code = ("import resource, sys, time; from causal_predict_ros.cli.main import main; t = time.perf_counter(); "
             "rc = main(sys.argv[1:]); print(time.perf_counter() - t, "
-            "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024); sys.exit(rc)")
+            "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "
+            "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024); sys.exit(rc)")
     out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, check=True)
-    seconds, mb = out.stdout.split()[-2:]
-    return float(seconds), float(mb)
+    seconds, mb, child_mb = out.stdout.split()[-3:]
+    return float(seconds), float(mb), float(child_mb)
+
+
+def convert_against_read(bag: Path, repeats: int) -> tuple[list[float], list[float]]:
+    """Seconds of a bare read and of a conversion of ``bag``, alternating, in this process."""
+    from causal_predict_ros.bags.convert import convert
+    reads, converts = [], []
+    for k in range(repeats):
+        reads.append(bare_read(bag))
+        out = bag.parent / f"{bag.name}_warm_{k}"
+        t = time.perf_counter()
+        convert(bag, out, progress=False)
+        converts.append(time.perf_counter() - t)
+        shutil.rmtree(out)
+    return reads, converts
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, nargs="+", default=[5.0, 10.0])
     ap.add_argument("--out", type=Path, default=Path("docs/benchmarks/bags.json"))
+    ap.add_argument("--repeats", type=int, default=5, help="alternations of read and convert per bag")
     ap.add_argument("--truth-minutes", type=float, default=2.0, help="length of the bag with ground truth, "
                     "whose eval also runs the removal pass at every labelled frame")
     args = ap.parse_args()
@@ -82,16 +104,18 @@ def main() -> None:
         for minutes in args.minutes:
             bag = Path(tmp) / f"crowd_{minutes:g}min"
             most = write_crowd_bag(bag, minutes)
-            read_s = bare_read(bag)
-            convert_s, convert_mb = timed_command(["bag", "convert", str(bag), "--out", str(bag) + "_data",
-                                                   "--quiet"])
-            eval_s, eval_mb = timed_command(["bag", "eval", str(bag), "--model", "synthetic_ranking_present",
-                                             "--json", str(bag) + "_eval.json", "--quiet"])
+            reads, converts = convert_against_read(bag, args.repeats)
+            command_s, convert_mb, reader_mb = timed_command(["bag", "convert", str(bag), "--out",
+                                                              str(bag) + "_data", "--quiet"])
+            eval_s, eval_mb, _ = timed_command(["bag", "eval", str(bag), "--model", "synthetic_ranking_present",
+                                                "--json", str(bag) + "_eval.json", "--quiet"])
             ev = json.loads(Path(str(bag) + "_eval.json").read_text())
             stats = json.loads((Path(str(bag) + "_data") / "stats.json").read_text())
             rows.append({"minutes": minutes, "most_agents": most, "messages": int(minutes * 60 * RATE_HZ),
-                         "bare_read_s": round(read_s, 2), "convert_s": round(convert_s, 2),
-                         "convert_over_bare_read": round(convert_s / read_s, 2), "convert_peak_mb": round(convert_mb),
+                         "bare_read_s": [round(x, 3) for x in reads], "convert_s": [round(x, 3) for x in converts],
+                         "convert_over_bare_read": round(min(converts) / min(reads), 2),
+                         "convert_command_s": round(command_s, 2), "convert_peak_mb": round(convert_mb),
+                         "convert_reader_peak_mb": round(reader_mb),
                          "windows": stats["windows"], "scenes": stats["scenes"],
                          "eval_s": round(eval_s, 2), "eval_peak_mb": round(eval_mb),
                          "eval_faster_than_real_time": round(ev["faster_than_real_time"], 1),
@@ -99,8 +123,8 @@ def main() -> None:
             print(rows[-1], flush=True)
         bag = Path(tmp) / "crowd_with_truth"
         most = write_crowd_bag(bag, args.truth_minutes, truth=True)
-        eval_s, eval_mb = timed_command(["bag", "eval", str(bag), "--model", "synthetic_ranking_present",
-                                         "--json", str(bag) + "_eval.json", "--quiet"])
+        eval_s, eval_mb, _ = timed_command(["bag", "eval", str(bag), "--model", "synthetic_ranking_present",
+                                            "--json", str(bag) + "_eval.json", "--quiet"])
         ev = json.loads(Path(str(bag) + "_eval.json").read_text())
         with_truth = {"minutes": args.truth_minutes, "most_agents": most, "eval_s": round(eval_s, 2),
                       "eval_peak_mb": round(eval_mb),

@@ -47,9 +47,11 @@ def stamp_of(header) -> float:
 def decoded(bag: Path, track_topic: str, truth_topics: list[str]) -> Iterator[Frame | Truth | str]:
     """Every message of ``track_topic`` as a Frame and of ``truth_topics`` as a Truth, in receive
     order; MALFORMED for one that does not decode. BagError for a bag that cannot be read."""
+    # fork where there is one: the child needs nothing of the parent but its arguments, and starts at once.
     context = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
     receive, send = context.Pipe(duplex=False)
-    child = context.Process(target=_read, args=(send, Path(bag), track_topic, truth_topics), daemon=True)
+    child = context.Process(target=_read, args=(send, Path(bag), track_topic, truth_topics),  # type: ignore[attr-defined]
+                            daemon=True)
     child.start()
     send.close()
     try:

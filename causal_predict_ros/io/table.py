@@ -82,8 +82,9 @@ def unpack(msg, schema: Schema, required: tuple[str, ...] | None = None) -> dict
         raise TableError(f"expected height 1 (one row per point), got {height}")
     fields = tuple((f.name, int(f.offset), int(f.datatype), int(f.count)) for f in msg.fields)
     record = _layout(fields, step, schema, required)
+    names = record.names or ()
     if rows == 0:
-        return {name: np.zeros(0, record.fields[name][0]) for name in record.names}  # type: ignore[index]
+        return {name: np.zeros(0, record[name]) for name in names}
     data = msg.data
     try:
         buf = memoryview(data).cast("B")
@@ -92,7 +93,7 @@ def unpack(msg, schema: Schema, required: tuple[str, ...] | None = None) -> dict
     if len(buf) < rows * step:
         raise TableError(f"data holds {len(buf)} bytes, {rows} rows of {step} need {rows * step}")
     points = np.frombuffer(buf, record, count=rows)
-    return {name: points[name].copy() for name in record.names}  # type: ignore[union-attr]
+    return {name: points[name].copy() for name in names}
 
 
 @lru_cache(maxsize=256)

@@ -103,10 +103,10 @@ class OnlinePredictor:
         anonymous = ids is None
         ids, positions = check_frame(np.arange(len(positions)) if anonymous else ids, positions,
                                      self.limits.max_coordinate)
-        centre = None
+        centre = robot_at = None
         if robot is not None:                   # the robot joins the frame: the same checks as its agents
-            centre = np.asarray(robot, np.float64).reshape(2)
-            check_frame([ROBOT_ID], centre[None], self.limits.max_coordinate)
+            centre = robot_at = np.asarray(robot, np.float64).reshape(2)
+            check_frame([ROBOT_ID], robot_at[None], self.limits.max_coordinate)
             if not anonymous and ROBOT_ID in ids:
                 raise FrameError(f"a tracked agent has the robot's reserved id {ROBOT_ID}")
         cut = len(positions) > self.limits.max_agents
@@ -117,8 +117,8 @@ class OnlinePredictor:
         before = self.associator.snapshot()
         if anonymous:
             ids = self.associator.assign(stamp, positions)
-        if robot is not None:
-            ids, positions = np.append(ids, ROBOT_ID), np.vstack([positions, centre])
+        if robot_at is not None:
+            ids, positions = np.append(ids, ROBOT_ID), np.vstack([positions, robot_at])
         try:
             self.history.update_checked(stamp, ids, positions)
         except FrameError:

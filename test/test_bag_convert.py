@@ -234,6 +234,7 @@ def test_windows_load_as_one_scene_per_complete_agent():
         want[j] = np.nan
         np.testing.assert_array_equal(got[k], want)
     assert np.isnan(cf[3, 1][:, 8:]).all() and np.isnan(cf[3, 1][1]).all() and len(cf[np.arange(2)]) == 2
+    np.testing.assert_array_equal(cf[4], cf[np.full(4, 4), np.arange(4)])          # one scene, every removal
 
 
 def test_an_agent_that_leaves_keeps_its_observed_future(tmp_path):
@@ -272,3 +273,63 @@ def test_sigterm_in_the_middle_of_a_convert_leaves_nothing(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_second_type_on_the_track_topic_is_not_read(tmp_path):
+    """The reading process reads the connection convert chose, not every connection of its topic."""
+    from bag_formats import _message
+    from causal_predict_ros.bags.bagio import write_bag
+    store = typestore()
+    with write_bag(tmp_path / "bag") as w:
+        tracks = w.add_connection("/crowd/tracks", "sensor_msgs/msg/PointCloud2", typestore=store)
+        text = w.add_connection("/crowd/tracks", "std_msgs/msg/String", typestore=store)
+        for t, ids, pos in crowd_frames():
+            w.write(tracks, int(t * 1e9), bytes(store.serialize_cdr(
+                _message(store, "sensor_msgs/msg/PointCloud2", t, ids, pos), "sensor_msgs/msg/PointCloud2")))
+            w.write(text, int(t * 1e9) + 1, bytes(store.serialize_cdr(store.types["std_msgs/msg/String"](data="x"),
+                                                                       "std_msgs/msg/String")))
+    stats = convert(tmp_path / "bag", tmp_path / "data", progress=False)
+    assert stats["windows"] > 20 and stats["malformed_messages"] == 0
+
+
+def test_a_bug_in_the_reading_process_keeps_its_traceback(tmp_path, monkeypatch):
+    """Not the bag's fault, so not a one-line BagError: the caller gets the reading process's traceback."""
+    from causal_predict_ros.bags import formats
+    write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", crowd_frames())
+
+    def broken(msgtype, msg):
+        raise ValueError("a bug")
+    monkeypatch.setattr(formats, "read_frame", broken)          # the forked reader has it too
+    with pytest.raises(RuntimeError, match="(?s)Traceback.*ValueError: a bug"):
+        convert(tmp_path / "bag", tmp_path / "data", progress=False)
+    assert list(tmp_path.iterdir()) == [tmp_path / "bag"]
+
+
+def test_the_reading_process_ends_with_its_caller(tmp_path):
+    """Killed outright (no cleanup runs), the caller takes its reading process with it: the reader's next
+    send fails on the closed pipe."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", crowd_frames(seconds=120.0))
+    code = ("import sys, time; from pathlib import Path; from causal_predict_ros.bags import bagio, decode\n"
+            "with bagio.open_bag(Path(sys.argv[1])) as r: track = r.connections[0]\n"
+            "with decode.DecodedBag(Path(sys.argv[1]), track, []) as events:\n"
+            "    next(iter(events)); print(events.child.pid, flush=True); time.sleep(60)\n")
+    caller = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "bag")], stdout=subprocess.PIPE, text=True)
+    reader = int(caller.stdout.readline())
+    caller.send_signal(signal.SIGKILL)
+    caller.wait()
+    deadline = time.monotonic() + 30
+    while _running(reader):
+        assert time.monotonic() < deadline, "the reading process outlived its caller"
+        time.sleep(0.05)
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            return "zombie" not in f.read()
+    except FileNotFoundError:
+        return False

@@ -7,12 +7,14 @@ import time
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.duration import Duration
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 
@@ -82,6 +84,38 @@ def test_record_tracks_until_sigint(probe, tmp_path):
         assert abs(to_sec(msg.header.stamp) - t) < 1e-6 and msg.header.frame_id == "map"
         np.testing.assert_array_equal(ids, want_ids)
         np.testing.assert_allclose(pos, want_pos, rtol=1e-6)
+
+
+def test_record_with_use_sim_time_stamps_messages_with_the_clock(probe, tmp_path):
+    """A stack on simulated time: messages are stored at the /clock time they were heard at (the sim runs
+    at 5000 s and up, the wall clock far from it), and none heard before the first /clock."""
+    bag = tmp_path / "tracks"
+    pub = probe.node.create_publisher(PointCloud2, TRACKS, 10)
+    clock = probe.node.create_publisher(Clock, "/clock", 10)
+    rec = start("record", "--out", bag, "--topics", TRACKS, "--use-sim-time")
+    try:
+        probe.wait_for_subscriber(pub)
+        probe.wait_for_subscriber(clock)
+        sim = [5000.0 + 0.1 * k for k in range(30)]
+        for t in sim:
+            clock.publish(Clock(clock=Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)))))
+            time.sleep(0.01)
+            pub.publish(tracks_cloud(t, *walkers(t)))
+            time.sleep(0.01)
+        assert pub.wait_for_all_acked(Duration(seconds=WAIT))
+        status, err = interrupt(rec)
+    finally:
+        rec.kill()
+        probe.node.destroy_publisher(pub)
+        probe.node.destroy_publisher(clock)
+    assert status == 0, err
+    recorded, _ = read_bag(bag)
+    received = np.array([t for t, _ in recorded[TRACKS]]) / 1e9
+    stamps = np.array([to_sec(msg.header.stamp) for _, msg in recorded[TRACKS]])
+    left_out = len(sim) - len(received)             # the first few may come before the recorder hears a clock
+    assert len(received) >= 25 and (not left_out or f"{left_out} heard before the first /clock" in err), err
+    # each at the clock heard just before it (or one tick earlier, if the clock's callback came later)
+    assert np.all((received >= stamps - 0.1 - 1e-6) & (received <= stamps + 1e-6)), (received - stamps)
 
 
 def test_record_every_topic_and_a_best_effort_publisher_that_joins_late(probe, tmp_path):

@@ -102,3 +102,41 @@ def test_the_array_history_keeps_the_rules_of_the_reference(seed):
         query = np.r_[pool[:40], 999]                  # 999: never a track
         for end, steps in ((ref.newest, 8), (ref.newest - rng.uniform(0, 3), 1), (ref.newest - 1.0, 20)):
             np.testing.assert_array_equal(got.resample(query, end, steps), ref.resample(query, end, steps))
+
+
+def test_memory_follows_the_crowd_and_the_rate_down():
+    """A thousand tracks seen once and one track stamped every millisecond: while they live the arrays
+    are bounded by rows x max_samples; once they are forgotten, by what is left."""
+    h = TrackHistory(max_tracks=1000)
+    t = 0.0
+    for k in range(11):
+        h.update(t, np.arange(100) + 100 * k, np.zeros((100, 2)))
+        t += 0.1
+    for _ in range(6000):                                   # 6 s at 1 kHz
+        h.update(t, [5], [[0.0, 0.0]])
+        t += 0.001
+    kept = h.samples(5)
+    assert len(h) == 1 and h.max_samples // 2 <= len(kept) <= h.max_samples and kept[-1, 0] == pytest.approx(t - 0.001)
+    assert h._t.shape[1] <= h.max_samples and h._t.size <= 64 * h.max_samples     # (rows, samples) shrank back
+
+
+def test_frames_in_read_only_or_reused_buffers():
+    """Inputs a caller cannot write (a broadcast, a buffer) are taken, and a buffer reused after the call
+    does not change what the history holds."""
+    h = TrackHistory()
+    ids = np.frombuffer(np.array([1, 2], np.int64).tobytes(), np.int64)
+    h.update(0.0, ids, np.broadcast_to([[1.0, 2.0]], (2, 2)))
+    mine = np.array([1, 2])
+    h.update(0.1, mine, np.array([[1.0, 2.0], [3.0, 4.0]]))
+    mine[:] = [7, 8]
+    assert h.window()[0].tolist() == [1, 2] and h.resample(ids, 0.1, 1).shape == (2, 1, 2)
+
+
+@pytest.mark.parametrize("positions, bound, message", [
+    ([[2e4, 0.0], [np.nan, 0.0]], 1e4, "non-finite"),       # non-finite is named first, wherever it is
+    ([[np.inf, 0.0]], np.inf, "non-finite"),                # even without a bound
+    ([[2e4, 0.0], [0.0, 0.0]], 1e4, "beyond the bound"),
+])
+def test_the_frame_check_names_the_first_kind_of_fault(positions, bound, message):
+    with pytest.raises(FrameError, match=message):
+        TrackHistory(max_coordinate=bound).update(0.0, np.arange(len(positions)), positions)

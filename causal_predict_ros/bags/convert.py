@@ -103,7 +103,7 @@ def convert(bag: Path, out: Path, topic: str | None = None, stride: int = 1, pro
                            f" (none of the types {', '.join(formats.READERS)})"))
         if track.msgtype not in formats.READERS:
             raise BagError(f"topic {track.topic}: {track.msgtype} is not a track format")
-        gt = [c for c in reader.connections if c.topic == bagio.GROUND_TRUTH_TOPIC]
+        gt = [c for c in reader.connections if c.topic == bagio.GROUND_TRUTH_TOPIC and c.msgtype == bagio.POINTCLOUD2]
         bagio.check_types(reader, [track, *gt])
         # Ground truth labels the points of one 0.4 s grid: the windows are laid on that grid.
         phase = next((stamp_of(m.header) for _, _, m in bagio.messages(reader, gt)), None) if gt else None
@@ -113,7 +113,7 @@ def convert(bag: Path, out: Path, topic: str | None = None, stride: int = 1, pro
         except OSError as e:
             raise BagError(f"{out}: cannot write here ({e.strerror})") from None
         try:
-            stats = _convert(bag, track, bool(gt), total, phase, tmp, stride, progress)
+            stats = _convert(bag, track, gt, total, phase, tmp, stride, progress)
             stats.update(bag=str(bag), topic=track.topic, format=track.msgtype)
             write_json(tmp / "manifest.json", {"source": "bag", "bag": str(bag), "topic": track.topic,
                                                "format": track.msgtype, "stride": stride, "layout": "windows",
@@ -139,6 +139,7 @@ class Writer:
         self.pending: list[dict] = []                 # windows of the shard being filled
         self.newest_truth = -np.inf
         self.counts = {"windows": 0, "labelled_windows": 0, "scenes": 0, "shards": 0}
+        self.agents: set[int] = set()             # ids of the windows written
 
     def add_truth(self, truth: decode.Truth) -> None:
         self.truth.by_stamp[round(truth.stamp * 1000)] = truth.columns
@@ -158,6 +159,7 @@ class Writer:
                 self.counts["labelled_windows"] += labels is not None
                 self.counts["scenes"] += egos
                 self.pending.append(arrays)
+                self.agents.update(window.ids.tolist())
             self.truth.forget_before(window.end_of_past)
         while len(self.pending) >= SHARD_SIZE or (final and self.pending):
             chunk, self.pending = self.pending[:SHARD_SIZE], self.pending[SHARD_SIZE:]
@@ -166,26 +168,27 @@ class Writer:
             self.counts["shards"] += 1
 
 
-def _convert(bag: Path, track, labelled: bool, total: int, phase: float | None, folder: Path, stride: int,
+def _convert(bag: Path, track, gt: list, total: int, phase: float | None, folder: Path, stride: int,
              progress: bool) -> dict:
     from tqdm import tqdm
-    builder, writer = WindowBuilder(stride, phase=phase), Writer(folder, labelled)
+    builder, writer = WindowBuilder(stride, phase=phase), Writer(folder, labelled=bool(gt))
     malformed = 0
-    bar = tqdm(total=total, desc="bag convert", unit="msg", disable=not progress, file=sys.stderr)
-    truth_topics = [bagio.GROUND_TRUTH_TOPIC] if labelled else []
-    for k, event in enumerate(decode.decoded(bag, track.topic, truth_topics), 1):
-        if k % 256 == 0:
-            bar.update(256)
-        if isinstance(event, decode.Frame):
-            windows = builder.add(event.stamp, event.ids, event.positions)
-            if windows or writer.waiting:
-                writer.waiting.extend(windows)
-                writer.release(event.stamp)
-        elif isinstance(event, decode.Truth):
-            writer.add_truth(event)
-            writer.release(builder.online.history.newest or -np.inf)
-        else:
-            malformed += 1
+    with decode.DecodedBag(bag, track, gt) as events:
+        # After the reading process has started: tqdm's monitor thread would be forked with it.
+        bar = tqdm(total=total, desc="bag convert", unit="msg", disable=not progress, file=sys.stderr)
+        for k, event in enumerate(events, 1):
+            if k % 256 == 0:
+                bar.update(256)
+            if isinstance(event, decode.Frame):
+                windows = builder.add(event.stamp, event.ids, event.positions)
+                if windows or writer.waiting:
+                    writer.waiting.extend(windows)
+                    writer.release(event.stamp)
+            elif isinstance(event, decode.Truth):
+                writer.add_truth(event)
+                writer.release(builder.online.history.newest or -np.inf)
+            else:
+                malformed += 1
     bar.update(total - bar.n)
     bar.close()
     writer.release(np.inf, final=True)
@@ -193,8 +196,8 @@ def _convert(bag: Path, track, labelled: bool, total: int, phase: float | None, 
     if not counts["scenes"]:
         raise BagError(f"topic {track.topic}: no window with an agent tracked for 8 s "
                        f"({builder.accepted} frames accepted, {builder.refused} refused)")
-    span = builder.span
-    return {**counts, "malformed_messages": malformed, "agents": len(builder.agents),
+    span = [builder.first, builder.last]
+    return {**counts, "malformed_messages": malformed, "agents": len(writer.agents),
             "frames": builder.accepted + builder.refused, "frames_refused": builder.refused, "time_span": span,
             "duration_s": span[1] - span[0], "labelled": counts["labelled_windows"] > 0, "stride": stride}
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import signal
+import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,55 +45,88 @@ def stamp_of(header) -> float:
     return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
-def decoded(bag: Path, track_topic: str, truth_topics: list[str]) -> Iterator[Frame | Truth | str]:
-    """Every message of ``track_topic`` as a Frame and of ``truth_topics`` as a Truth, in receive
-    order; MALFORMED for one that does not decode. BagError for a bag that cannot be read."""
-    # fork where there is one: the child needs nothing of the parent but its arguments, and starts at once.
-    context = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-    receive, send = context.Pipe(duplex=False)
-    child = context.Process(target=_read, args=(send, Path(bag), track_topic, truth_topics),  # type: ignore[attr-defined]
-                            daemon=True)
-    child.start()
-    send.close()
-    try:
+class DecodedBag:
+    """``with DecodedBag(bag, track, truths) as events: for event in events: ...``: every message of the
+    connection ``track`` as a Frame and of the connections ``truths`` as a Truth, in receive order;
+    MALFORMED for one that does not decode. The reading process runs from ``with`` to the end of the
+    block. BagError for a bag that cannot be read; a bug in the reading process is a RuntimeError with
+    its traceback."""
+
+    def __init__(self, bag: Path, track, truths: list):
+        self.bag = Path(bag)
+        self.wanted = [(c.topic, c.msgtype) for c in [track, *truths]]
+        self.track = (track.topic, track.msgtype)
+
+    def __enter__(self) -> DecodedBag:
+        # fork where there is one: the child needs nothing of the parent but its arguments, and starts at once.
+        context = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+        self.receive, send = context.Pipe(duplex=False)
+        self.child = context.Process(  # type: ignore[attr-defined]
+            target=_read, args=(send, self.receive, self.bag, self.wanted, self.track), daemon=True)
+        # A signal during the fork would be raised in an at-fork handler, which swallows it: hold it until
+        # the child exists and this process can clean up after it.
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+        try:
+            self.child.start()
+        finally:
+            send.close()
+        try:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)      # a signal held until now is raised here
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __iter__(self) -> Iterator[Frame | Truth | str]:
         while True:
             try:
-                batch = receive.recv()
+                batch = self.receive.recv()
             except EOFError:
-                raise BagError(f"{bag}: the reading process ended without a word (exit code "
-                               f"{child.join(5) or child.exitcode})") from None
+                self.child.join(5)
+                raise BagError(f"{self.bag}: the reading process ended without a word (exit code "
+                               f"{self.child.exitcode})") from None
             if batch is None:
                 return
             if isinstance(batch, BagError):
                 raise batch
+            if isinstance(batch, str):
+                raise RuntimeError(f"the bag's reading process failed:\n{batch}")
             yield from _unpack(*batch)
-    finally:
-        receive.close()
-        if child.is_alive():
-            child.terminate()
-        child.join(5)
+
+    def __exit__(self, *exc) -> None:
+        self.receive.close()
+        if self.child.is_alive():
+            self.child.terminate()
+        self.child.join(5)
 
 
-def _read(send, bag: Path, track_topic: str, truth_topics: list[str]) -> None:
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def _read(send, receive, bag: Path, wanted: list[tuple[str, str]], track: tuple[str, str]) -> None:
     # Ctrl-C reaches the whole process group: the caller stops this process once it has cleaned up.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+    receive.close()          # the caller's end: were the caller to die, sending fails and this process ends
     try:
         with bagio.open_bag(bag) as reader:
-            connections = [c for c in reader.connections if c.topic in (track_topic, *truth_topics)]
+            connections = [c for c in reader.connections if (c.topic, c.msgtype) in wanted]
             events: list = []
             for conn, _, msg in bagio.messages(reader, connections):
-                events.append(_decode(conn, msg, conn.topic == track_topic))
+                events.append(_decode(conn, msg, (conn.topic, conn.msgtype) == track))
                 if len(events) == BATCH:
                     send.send(_pack(events))
                     events = []
             if events:
                 send.send(_pack(events))
         send.send(None)
+    except BrokenPipeError:
+        pass                 # the caller is gone
     except BagError as e:
         send.send(e)
-    except Exception as e:      # anything else in reading is also the bag's fault as far as the caller goes
-        send.send(BagError(f"{bag}: cannot read the bag's messages ({type(e).__name__}: {e})"))
+    except Exception:        # a bug: its traceback goes to the caller
+        send.send(traceback.format_exc())
     finally:
         send.close()
 

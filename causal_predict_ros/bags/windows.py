@@ -104,8 +104,7 @@ class WindowBuilder:
         self.t0: float | None = None
         self.points = GridPoints()
         self.accepted = self.refused = 0
-        self.span = [np.inf, -np.inf]                 # earliest and latest accepted stamps
-        self.agents: set[int] = set()                 # ids of the accepted frames
+        self.first, self.last = np.inf, -np.inf       # earliest and latest accepted stamps
 
     def add(self, stamp: float, ids, positions) -> list[Window]:
         """One frame; the windows it completes. A refused frame (the node would refuse it too) is counted."""
@@ -117,8 +116,8 @@ class WindowBuilder:
             self.refused += 1
             return []
         self.accepted += 1
-        self.span = [min(self.span[0], stamp), max(self.span[1], stamp)]
-        self.agents.update(history.newest_ids.tolist())
+        if not self.first <= stamp <= self.last:
+            self.first, self.last = min(self.first, stamp), max(self.last, stamp)
         if history.resets != resets or self.t0 is None:     # a start, or time jumped: windows do not span it
             first = history.oldest_stamp()
             first = float(stamp) if first is None else first

@@ -29,6 +29,8 @@ def add_parser(sub) -> None:
     rec.add_argument("--topics", nargs="+", help="topics to record (default: every topic seen)")
     rec.add_argument("--duration", type=float, help="seconds to record (default: until SIGINT)")
     rec.add_argument("--storage", choices=sorted(STORAGES), default="mcap")
+    rec.add_argument("--use-sim-time", action="store_true",
+                     help="stamp messages with the ROS time of /clock instead of the system clock")
     rec.set_defaults(run=_lazy("..nodes.bag_recorder"))
 
     info = s.add_parser("info", help="topics, types, counts, time span, the track topic and its agents")

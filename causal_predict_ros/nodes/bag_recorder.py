@@ -4,8 +4,11 @@ Topics and their types come from the ROS graph, read at start and every second a
 from the first check that sees a publisher of it (only then is its type known), so with ``--topics`` a topic
 may join the recording late, and without it every topic that someone publishes joins (hidden ones, with a
 name part starting with ``_``, excepted, as in ``ros2 bag record --all``). Subscriptions are raw: messages
-are written as the serialized bytes that arrived, with the time DDS received them (system clock, ns), and
-the bag embeds each type's definition (bagio.add_connection). The bag is written in a temporary folder and
+are written as the serialized bytes that arrived, with the time DDS received them (system clock, ns) or,
+with ``--use-sim-time``, the ROS time of the latest ``/clock`` when the message is taken (a stack that runs
+on simulated time records on it, so that ``bag play --clock`` replays that time; messages heard before
+the first ``/clock`` have no time and are left out, counted), and the bag embeds each type's definition
+(bagio.add_connection). The bag is written in a temporary folder and
 renamed into place once it is closed (bagio.write_bag), after SIGINT, SIGTERM or ``--duration``, so what
 appears at ``--out`` is always a complete bag, an empty one if nothing was heard.
 
@@ -33,6 +36,7 @@ import rclpy
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.validate_full_topic_name import validate_full_topic_name
@@ -50,20 +54,23 @@ def run(args) -> int:
     topics = topic_names(args.topics)
     # Signals count from here: one that comes while DDS starts still ends in a complete (empty) bag.
     with stop_on_signals() as stop, bagio.write_bag(args.out, args.storage) as writer:   # an existing --out: BagError
-        counts = record(writer, topics, args.duration, stop)
+        counts, before_clock = record(writer, topics, args.duration, stop, args.use_sim_time)
     recorded = ", ".join(f"{t} {n}" for t, n in sorted(counts.items())) or "no topic"
-    print(f"bag record: wrote {args.out}: {sum(counts.values())} messages ({recorded})", file=sys.stderr)
+    skipped = f"; {before_clock} heard before the first /clock, left out" if before_clock else ""
+    print(f"bag record: wrote {args.out}: {sum(counts.values())} messages ({recorded}){skipped}", file=sys.stderr)
     return 0
 
 
-def record(writer, topics: list[str] | None, duration: float | None, stop) -> Counter:
-    """Spin a recorder node until ``stop`` is set or ``duration`` has passed: messages per topic (a topic asked
-    for and never seen with 0). The node, executor and context are gone when this returns, the writer open."""
+def record(writer, topics: list[str] | None, duration: float | None, stop,
+           sim_time: bool = False) -> tuple[Counter, int]:
+    """Spin a recorder node until ``stop`` is set or ``duration`` has passed (wall time): messages per topic
+    (a topic asked for and never seen with 0), and how many were heard before the first /clock (with
+    ``sim_time``). The node, executor and context are gone when this returns, the writer open."""
     # rclpy's own handler would shut the context down under the spinning executor (nodes/common.py main_for).
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = executor = None
     try:
-        node = Recorder(writer, topics)
+        node = Recorder(writer, topics, sim_time)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         end = None if duration is None else time.monotonic() + duration
@@ -73,7 +80,7 @@ def record(writer, topics: list[str] | None, duration: float | None, stop) -> Co
                 break
             executor.spin_once(timeout_sec=left)
         drain(executor, node)
-        return Counter({**dict.fromkeys(topics or [], 0), **node.counts})
+        return Counter({**dict.fromkeys(topics or [], 0), **node.counts}), node.before_clock
     finally:
         # In order, while the context is valid: once the executor is shut down no callback (no write) runs.
         if executor is not None:
@@ -95,10 +102,12 @@ def drain(executor, node, limit: float = 1.0) -> None:
 
 
 class Recorder(Node):
-    def __init__(self, writer, topics: list[str] | None):
+    def __init__(self, writer, topics: list[str] | None, sim_time: bool = False):
         # A name of its own per process (two recorders may run); no rosout, or it would record its own logs.
-        super().__init__(f"bag_recorder_{os.getpid()}", enable_rosout=False, start_parameter_services=False)
-        self.writer, self.topics = writer, topics
+        super().__init__(f"bag_recorder_{os.getpid()}", enable_rosout=False, start_parameter_services=False,
+                         parameter_overrides=[Parameter("use_sim_time", value=sim_time)])
+        self.writer, self.topics, self.sim_time = writer, topics, sim_time
+        self.before_clock = 0
         self.counts: Counter = Counter()
         self.connections: dict[str, object] = {}          # topic -> bag connection, kept across re-subscriptions
         self.subscribed: dict[str, tuple] = {}            # topic -> (subscription, its QoS)
@@ -146,8 +155,14 @@ class Recorder(Node):
             return False
 
     def write(self, conn, data: bytes, info: dict) -> None:
-        # The time DDS received the message, not the callback's: the executor's delay stays out of the bag.
-        self.writer.write(conn, info.get("received_timestamp") or time.time_ns(), data)
+        if self.sim_time:
+            stamp = self.get_clock().now().nanoseconds
+            if stamp == 0:                  # no /clock yet: ROS time 0 means "unset"
+                self.before_clock += 1
+                return
+        else:   # the time DDS received the message, not the callback's: the executor's delay stays out of the bag
+            stamp = info.get("received_timestamp") or time.time_ns()
+        self.writer.write(conn, stamp, data)
         self.counts[conn.topic] += 1
 
 

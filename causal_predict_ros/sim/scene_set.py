@@ -22,8 +22,9 @@ class PresentRemoval:
     """The counterfactual scenes of a dataset with ``present`` removals and no simulated counterfactual
     futures (a converted bag): ``[s, j]`` is scene s's factual past without agent j, futures NaN. Made
     when indexed, never stored (n x n x 20 x 2 floats a scene). Supports what training and evaluation
-    ask of ``SceneSet.cf``: ``cf[scenes]`` (a subset) and ``cf[scenes, agents, ...]`` (paired integers
-    or index arrays, then any further index)."""
+    ask of ``SceneSet.cf``: ``cf[s]`` (one scene's N removals), ``cf[scenes]`` (a subset of the scenes,
+    as a slice or an index array) and ``cf[scenes, agents, ...]`` (paired integers or index arrays, then
+    any further index)."""
 
     def __init__(self, trajectories: np.ndarray):
         self.trajectories = trajectories                  # (S, N, 20, 2)
@@ -34,7 +35,10 @@ class PresentRemoval:
         return self.shape[0]
 
     def __getitem__(self, key):
-        if not isinstance(key, tuple):
+        if isinstance(key, (int, np.integer)):                          # one scene: every removal
+            n = self.shape[1]
+            return self[np.full(n, key), np.arange(n)]
+        if not isinstance(key, tuple):                                  # a subset of the scenes
             return PresentRemoval(self.trajectories[key])
         scenes, agents, *rest = key
         scenes, agents = np.asarray(scenes), np.asarray(agents)

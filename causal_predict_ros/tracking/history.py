@@ -34,10 +34,10 @@ def check_frame(ids, positions, max_coordinate: float = MAX_COORDINATE) -> tuple
     """ids (n,) and positions (n, 2) as arrays; FrameError for NaN/inf, coordinates beyond
     ``max_coordinate`` metres, duplicate ids or bad shapes."""
     ids = np.asarray(ids).reshape(-1)
-    positions = np.asarray(positions, dtype=np.float64)
+    positions = np.array(positions, dtype=np.float64)         # a copy: the caller may reuse its buffers
     if positions.shape != (len(ids), 2):
         raise FrameError(f"positions must be ({len(ids)}, 2), got {positions.shape}")
-    ids = ids.astype(np.int64, copy=False)
+    ids = ids.astype(np.int64)
     fault = kernels.check(ids, positions, float(max_coordinate))
     if fault == kernels.NOT_FINITE:
         raise FrameError("non-finite position")
@@ -49,6 +49,9 @@ def check_frame(ids, positions, max_coordinate: float = MAX_COORDINATE) -> tuple
 
 
 INITIAL_ROWS, INITIAL_SAMPLES = 64, 64     # grown by doubling when a crowd or a rate needs more
+# Samples a track keeps at most: its last keep (4.2 s) up to 240 per second, and at least half as many
+# (2.1 s) at any rate, so that memory is bounded (rows x MAX_SAMPLES) whatever the stamps.
+MAX_SAMPLES = 1024
 
 
 class TrackHistory:
@@ -58,8 +61,9 @@ class TrackHistory:
 
     def __init__(self, max_gap: float = 1.0, forget_after: float = 2.0, reset_jump: float = 1.0,
                  keep: float = OBS * GRID + 1.0, confirm_jump: int = 3, max_tracks: int = 2000,
-                 max_coordinate: float = MAX_COORDINATE):
+                 max_coordinate: float = MAX_COORDINATE, max_samples: int = MAX_SAMPLES):
         self.max_gap, self.forget_after, self.reset_jump, self.keep = max_gap, forget_after, reset_jump, keep
+        self.max_samples = max(max_samples, 2 * INITIAL_SAMPLES)
         self.confirm_jump, self.max_tracks, self.max_coordinate = confirm_jump, max_tracks, max_coordinate
         self.resets = 0
         self.reset()
@@ -189,17 +193,29 @@ class TrackHistory:
         self._reindex()
 
     def _make_room(self) -> None:
-        """Drop every row's samples older than ``keep``; double the samples a row holds while that leaves
-        a row more than a quarter full (so that this runs once per many frames, whatever the rate)."""
-        drop = self._first_kept(np.arange(len(self._id)))
-        cols = np.arange(self._t.shape[1])
-        take = np.minimum(cols + drop[:, None], len(cols) - 1)
-        self._t = np.where(cols < (self._count - drop)[:, None], np.take_along_axis(self._t, take, 1), np.inf)
-        self._xy = np.take_along_axis(self._xy, take[..., None], 1)
-        self._count -= drop
-        while self._count.max() > self._t.shape[1] // 4:
-            self._t = np.hstack([self._t, np.full_like(self._t, np.inf)])
-            self._xy = np.hstack([self._xy, np.zeros_like(self._xy)])
+        """Rebuild the arrays to fit what they hold, with room to double: the rows in use, each with its
+        samples of the last ``keep`` seconds. A track that has ``max_samples`` of them (stamped more than
+        max_samples / keep per second) loses the older half. Runs once per many frames, whatever the rate,
+        and memory follows the crowd and the rate down as well as up."""
+        used = np.flatnonzero(self._used)
+        first = self._first_kept(used)
+        count = self._count[used] - first
+        full = count >= self.max_samples
+        first[full] += count[full] - self.max_samples // 2
+        count[full] = self.max_samples // 2
+        room = 1 << int(2 * count.max(initial=0) + 1).bit_length()      # a power of 2 above twice the most kept
+        width = min(self.max_samples, max(INITIAL_SAMPLES, room))
+        rows = max(INITIAL_ROWS, 2 * len(used))
+        take = np.minimum(first[:, None] + np.arange(width), self._t.shape[1] - 1)
+        kept = np.arange(width) < count[:, None]
+        t, xy = np.full((rows, width), np.inf), np.zeros((rows, width, 2))
+        t[:len(used)] = np.where(kept, np.take_along_axis(self._t[used], take, 1), np.inf)
+        xy[:len(used)] = np.take_along_axis(self._xy[used], take[..., None], 1)
+        self._t, self._xy = t, xy
+        self._id, self._used = np.r_[self._id[used], np.zeros(rows - len(used), np.int64)], np.arange(rows) < len(used)
+        self._count, self._last = np.r_[count, np.zeros(rows - len(used), np.int64)], \
+            np.r_[self._last[used], np.full(rows - len(used), np.inf)]
+        self._reindex()
 
     def window(self) -> tuple[np.ndarray, np.ndarray]:
         """ids (n,) of the newest frame's agents and their histories (n, 8, 2) on the 0.4 s grid ending at
@@ -214,7 +230,7 @@ class TrackHistory:
         ``end``, by the rules above; NaN for an id without a track. ``window`` is this at the newest stamp;
         ``bag convert`` asks for past grids too. Linear interpolation as ``np.interp`` computes it, between
         the two samples around each grid point (the first and last samples hold within 1 µs of the ends)."""
-        rows = self._rows_of(np.asarray(ids, np.int64).reshape(-1))
+        rows = self._rows_of(np.array(ids, np.int64).reshape(-1))          # writable, as the kernels take it
         grid = end - GRID * np.arange(steps - 1, -1, -1)
         out = np.full((len(rows), steps, 2), np.nan)
         kernels.resample(self._t, self._xy, self._count, self._last, rows, grid, self.keep, self.max_gap, out)

@@ -17,12 +17,16 @@ VALID, NOT_FINITE, TOO_FAR, DUPLICATE = 0, 1, 2, 3   # what check found
 @njit(f"int64({IDS}, float64[:, :], {F8})", cache=True, nogil=True)
 def check(ids, positions, bound):
     """Whether a frame's positions are finite and within ``bound`` of the origin in x and y, and its ids
-    distinct (the first fault found, else VALID)."""
+    distinct: NOT_FINITE before TOO_FAR before DUPLICATE, else VALID."""
+    too_far = False
     for k in range(positions.shape[0]):
         for d in range(2):
-            v = positions[k, d]
-            if not abs(v) <= bound:                         # false for NaN too
-                return NOT_FINITE if v != v or abs(v) == np.inf else TOO_FAR
+            v = abs(positions[k, d])
+            if not v < np.inf:                              # NaN or inf
+                return NOT_FINITE
+            too_far |= v > bound
+    if too_far:
+        return TOO_FAR
     ordered = np.sort(ids)
     for k in range(1, len(ordered)):
         if ordered[k] == ordered[k - 1]:

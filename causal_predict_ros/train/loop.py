@@ -147,7 +147,8 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     val = load_scenes(Path(cfg.val_data))
     if cfg.select_on == "ace" and (val.cf is None or val.effects is None):
         raise DatasetError(f"{cfg.val_data}: no causal labels to select on ACE; use select_on: ade")
-    if cfg.method in ("augment", "counterfactual") and isinstance(train.cf, PresentRemoval):
+    if cfg.method in ("augment", "counterfactual") and (isinstance(train.cf, PresentRemoval) or (
+            train.cf is not None and not np.isfinite(train.cf[:64, :, :, OBS_FRAMES:]).any())):   # an older convert
         # A converted bag's counterfactual scenes have pasts only: nothing for these methods to train on.
         raise DatasetError(f"{cfg.train_data}: its counterfactual scenes have no futures; method {cfg.method} "
                            f"needs simulated datasets")

@@ -25,9 +25,9 @@ import numpy as np
 from ..constants import NO_LABEL, OBS_FRAMES
 from ..errors import BagError
 from ..files import write_json, write_npz
+from ..io.crowd import to_sec
 from ..sim.dataset import SHARD_SIZE, shard_name
 from . import bagio, decode, formats
-from .decode import stamp_of
 from .windows import Window, WindowBuilder
 
 
@@ -106,7 +106,7 @@ def convert(bag: Path, out: Path, topic: str | None = None, stride: int = 1, pro
         gt = [c for c in reader.connections if c.topic == bagio.GROUND_TRUTH_TOPIC and c.msgtype == bagio.POINTCLOUD2]
         bagio.check_types(reader, [track, *gt])
         # Ground truth labels the points of one 0.4 s grid: the windows are laid on that grid.
-        phase = next((stamp_of(m.header) for _, _, m in bagio.messages(reader, gt)), None) if gt else None
+        phase = next((to_sec(m.header.stamp) for _, _, m in bagio.messages(reader, gt)), None) if gt else None
         total = sum(c.msgcount for c in [track, *gt])
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import BagError, TableError
 from ..io import table
+from ..io.crowd import to_sec
 from . import bagio, formats
 
 BATCH = 32                  # messages a batch: about one pipe buffer of a 40-agent crowd
@@ -39,10 +40,6 @@ class Truth:
 
 
 MALFORMED = "malformed"      # a message that did not decode, counted and skipped
-
-
-def stamp_of(header) -> float:
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
 class DecodedBag:
@@ -135,8 +132,8 @@ def _decode(conn, msg, is_track: bool):
     try:
         if is_track:
             header, ids, positions = formats.read_frame(conn.msgtype, msg)
-            return Frame(stamp_of(header), ids, positions)
-        return Truth(stamp_of(msg.header), table.unpack(msg, table.EFFECTS))
+            return Frame(to_sec(header.stamp), ids, positions)
+        return Truth(to_sec(msg.header.stamp), table.unpack(msg, table.EFFECTS))
     except TableError:
         return MALFORMED
 

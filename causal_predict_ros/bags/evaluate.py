@@ -19,8 +19,8 @@ from ..evaluation.latency import latency_percentiles
 from ..evaluation.online import OnlineScorer
 from ..files import write_json
 from ..io import crowd
+from ..io.crowd import to_sec
 from . import bagio, formats
-from .decode import stamp_of
 
 
 def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = True, progress: bool = True,
@@ -39,7 +39,7 @@ def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = Tr
         gt = [c for c in reader.connections if c.topic == bagio.GROUND_TRUTH_TOPIC] if effects else []
         bagio.check_types(reader, [track, *gt])
         # Ground truth is recorded after the frame it labels: know its stamps before replaying.
-        truth_stamps = {round(stamp_of(m.header) * 1000) for _, _, m in bagio.messages(reader, gt)}
+        truth_stamps = {round(to_sec(m.header.stamp) * 1000) for _, _, m in bagio.messages(reader, gt)}
         online = OnlinePredictor(predictor, effects=bool(gt))
         scorer = OnlineScorer()
         times: dict[str, list] = {"forecasts": [], "effects": []}
@@ -52,13 +52,13 @@ def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = Tr
             bar.update()
             try:
                 if conn is not track:
-                    scorer.add_truth(stamp_of(msg.header), crowd.read_effects(msg))
+                    scorer.add_truth(to_sec(msg.header.stamp), crowd.read_effects(msg))
                     continue
                 header, ids, pos = formats.read_frame(conn.msgtype, msg)
             except TableError:
                 counts["malformed_messages"] += 1
                 continue
-            stamp = stamp_of(header)
+            stamp = to_sec(header.stamp)
             counts["frames"] += 1
             try:
                 window = online.add(stamp, ids, pos)

@@ -17,6 +17,11 @@ from . import table
 MARKER_ADD = 0   # visualization_msgs/Marker ADD (== MODIFY); other actions carry no position
 
 
+def to_sec(stamp) -> float:
+    """A builtin_interfaces/Time (a header's stamp) in seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
 def tracks_columns(ids, positions, velocities) -> dict:
     positions, velocities = np.asarray(positions).reshape(-1, 2), np.asarray(velocities).reshape(-1, 2)
     return {"x": positions[:, 0], "y": positions[:, 1], "z": np.zeros(len(positions)),

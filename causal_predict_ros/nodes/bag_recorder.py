@@ -33,6 +33,7 @@ from contextlib import contextmanager
 from functools import partial
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -113,7 +114,8 @@ class Recorder(Node):
         self.subscribed: dict[str, tuple] = {}            # topic -> (subscription, its QoS)
         self.skipped: set[str] = set()                    # topics warned about once and left out
         self.check_graph()
-        self.create_timer(GRAPH_PERIOD, self.check_graph)
+        # On the steady clock: with use_sim_time the node's own clock stands still until /clock is heard.
+        self.create_timer(GRAPH_PERIOD, self.check_graph, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def check_graph(self) -> None:
         names = dict(self.get_topic_names_and_types())

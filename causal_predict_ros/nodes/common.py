@@ -19,6 +19,7 @@ from visualization_msgs.msg import Marker
 
 from ..errors import CausalPredictError, ParameterError
 from ..io import table
+from ..io.crowd import to_sec  # noqa: F401 (the nodes' name for it)
 
 
 def declare(node, name: str, default, description: str, *, low=None, high=None, choices=None,
@@ -40,10 +41,6 @@ def declare(node, name: str, default, description: str, *, low=None, high=None, 
     if choices and value not in choices:
         raise ParameterError(f"parameter {name} must be one of {', '.join(choices)}, not {value!r}")
     return value
-
-
-def to_sec(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def to_time(seconds: float) -> Time:

@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from causal_predict_ros.sim.dataset import generate
@@ -103,8 +104,8 @@ def test_resume_continues_and_eval_reports(tmp_path, data):
     r = run_cli("eval", "--model", run / "best.pt", "--data", data / "val", "--json", out, "--plots", tmp_path / "p")
     assert r.returncode == 0, r.stderr[-2000:]
     metrics = json.loads(out.read_text())
-    assert {"ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic"} <= set(metrics)
-    assert metrics["ade"] > 0 and metrics["ace"] >= 0
+    assert {"ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic", "auc", "spearman"} <= set(metrics)
+    assert metrics["ade"] > 0 and metrics["ace"] >= 0 and 0 <= metrics["auc"] <= 1 and -1 <= metrics["spearman"] <= 1
     assert (tmp_path / "p" / "effects.png").exists() and (tmp_path / "p" / "forecasts.png").exists()
 
 
@@ -142,3 +143,51 @@ def test_torchrun_two_ranks_train_with_ddp(tmp_path, data):
                        capture_output=True, text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     assert len(_rows(run)) == 1 and (run / "best.pt").exists()
+
+
+def test_auc_and_spearman_are_their_definitions():
+    """The rank formulas against the definitions, with ties: AUC as the share of (causal, non-causal)
+    pairs ordered right (ties half), Spearman as the correlation of mean ranks."""
+    from causal_predict_ros.evaluation.metrics import average_ranks, separation
+    rng = np.random.default_rng(0)
+    true = rng.choice([0.0, 0.01, 0.02, 0.05, 0.1, 0.3, 1.0], 300)
+    est = np.round(true * rng.uniform(0, 2, 300) + rng.normal(0, 0.05, 300), 2)    # rounded: ties
+    causal, non = est[true >= 0.1], est[true <= 0.02]
+    pairs = causal[:, None] - non[None]
+    auc, spearman = separation(true, est)
+    assert auc == pytest.approx((pairs > 0).mean() + 0.5 * (pairs == 0).mean())
+
+    def ranks(x):                                   # n^2: values below, plus half the ties, plus one half
+        return (x[None] < x[:, None]).sum(1) + 0.5 * (x[None] == x[:, None]).sum(1) + 0.5
+    np.testing.assert_allclose(average_ranks(est), ranks(est))
+    assert spearman == pytest.approx(np.corrcoef(ranks(true), ranks(est))[0, 1])
+    assert separation(true, true)[0] == 1.0 and separation(true, -true)[0] == 0.0
+    assert separation(np.full(5, 0.5), np.arange(5.0)) == (None, None)          # nothing to compare
+
+
+@pytest.mark.parametrize("method", ["ranking", "contrastive"])
+def test_compare_without_dropout_leaves_the_removal_alone_in_the_comparison(data, method):
+    """The regulariser of one batch under two dropout draws: the same with compare_without_dropout (the
+    embeddings it compares differ by the removal only), different without (independent masks)."""
+    import torch
+
+    from causal_predict_ros.model.autobots import Forecaster, ModelConfig
+    from causal_predict_ros.sim.scene_set import load_scenes
+    from causal_predict_ros.train.config import TrainConfig
+    from causal_predict_ros.train.loop import TrainingObjective
+    scenes = load_scenes(data / "train")
+    idx = np.arange(8)
+    model = Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16)))
+    model.train()
+
+    def regulariser(without_dropout: bool, draw: int) -> float:
+        cfg = TrainConfig(method=method, cf_per_scene=3, compare_without_dropout=without_dropout,
+                          pair_min_gap=0.0, margin=1.0)          # every pair hinged: a loss that is not 0
+        torch.manual_seed(draw)
+        _, _, reg, _ = TrainingObjective(model, cfg)(scenes, idx, np.random.default_rng(0),
+                                                     torch.Generator().manual_seed(0))
+        return float(reg.detach())
+
+    assert regulariser(True, 1) == regulariser(True, 2) != 0.0
+    assert regulariser(False, 1) != regulariser(False, 2)
+    assert model.training                                          # left in training mode

@@ -1,4 +1,5 @@
-"""ADE, FDE and the average causal error (ACE) of the paper, per category and by effect quantile.
+"""ADE, FDE and the average causal error (ACE) of the paper, per category and by effect quantile, and
+how well the estimates order the true effects (AUC of causal against non-causal, Spearman).
 
 Forecasts come from :meth:`Predictor.forecast`, the one prediction path of the project. The estimated
 effect of neighbour j on the ego is the mean distance between the ego's forecast given the factual
@@ -10,10 +11,34 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, NON_CAUSAL, OBS_FRAMES
+from ..constants import CAUSAL_MIN, DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, NON_CAUSAL, NON_CAUSAL_MAX, OBS_FRAMES
 from ..sim.scene_set import SceneSet
 
 QUANTILES = 4
+
+
+def average_ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks 1..n of ``x``, tied values sharing the mean of their ranks."""
+    ranks = np.empty(len(x))
+    ranks[np.argsort(x, kind="stable")] = np.arange(1, len(x) + 1)
+    _, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
+    return (np.bincount(inverse, weights=ranks) / counts)[inverse]
+
+
+def separation(true: np.ndarray, estimated: np.ndarray) -> tuple[float | None, float | None]:
+    """How well estimated effects order the true ones: the AUC of telling causal neighbours (true effect
+    >= CAUSAL_MIN) from non-causal ones (<= NON_CAUSAL_MAX), ties counting half, and Spearman's rank
+    correlation over all pairs. None where there is nothing to compare."""
+    causal, non_causal = true >= CAUSAL_MIN, true <= NON_CAUSAL_MAX
+    auc = None
+    if causal.any() and non_causal.any():
+        n_c, n_n = int(causal.sum()), int(non_causal.sum())
+        ranks = average_ranks(np.r_[estimated[causal], estimated[non_causal]])
+        auc = float((ranks[:n_c].sum() - n_c * (n_c + 1) / 2) / (n_c * n_n))
+    spearman = None
+    if len(true) > 2 and np.ptp(true) > 0 and np.ptp(estimated) > 0:
+        spearman = float(np.corrcoef(average_ranks(true), average_ranks(estimated))[0, 1])
+    return auc, spearman
 
 
 def displacement(forecast: np.ndarray, future: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -58,7 +83,7 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
     ade, fde = displacement(factual[scored], future[scored, EGO])
     result: dict[str, Any] = {"scenes": int(len(idx)), "scored": int(scored.sum()), "ade": float(ade.mean()),
               "fde": float(fde.mean()), "ace": None, "ace_nc": None, "ace_dc": None, "ace_ic": None,
-              "ace_by_quantile": None}
+              "auc": None, "spearman": None, "ace_by_quantile": None}
     if not labelled:
         return result
     assert scenes.effects is not None and scenes.category is not None
@@ -70,6 +95,7 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
     for key, code in (("ace_nc", NON_CAUSAL), ("ace_dc", DIRECT_CAUSAL), ("ace_ic", INDIRECT_CAUSAL)):
         m = pair & (cat == code)
         result[key] = float(err[m].mean()) if m.any() else None
+    result["auc"], result["spearman"] = separation(true[pair], est[pair])
     edges = np.quantile(true[pair], np.linspace(0, 1, QUANTILES + 1))
     bins = np.clip(np.searchsorted(edges, true[pair], side="right") - 1, 0, QUANTILES - 1)
     result["ace_by_quantile"] = [{"effect_from": float(edges[q]), "effect_to": float(edges[q + 1]),

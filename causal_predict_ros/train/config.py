@@ -34,6 +34,9 @@ class TrainConfig:
     # only be met by the encoder (a trained head meets the ranking hinge by shrinking every distance)
     freeze_projection: bool = False
     ranking_relative: bool = False        # ranking: hinge on distances over their scene's mean (losses.ranking_hinge)
+    # contrastive/ranking: the ego's factual and counterfactual embeddings that the regulariser compares
+    # from passes without dropout, so that they differ by the removal alone (the prediction loss keeps it)
+    compare_without_dropout: bool = False
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
     max_train_scenes: int | None = None
     val_scenes: int = 500
@@ -57,7 +60,7 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     for name in ("epochs", "batch_size", "threads", "val_scenes"):
         if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
             raise ConfigError(f"{name} must be a positive integer, not {getattr(cfg, name)!r}")
-    for name in ("keep_epochs", "freeze_projection", "ranking_relative"):
+    for name in ("keep_epochs", "freeze_projection", "ranking_relative", "compare_without_dropout"):
         if not isinstance(getattr(cfg, name), bool):
             raise ConfigError(f"{name} must be true or false, not {getattr(cfg, name)!r}")
     if not isinstance(cfg.effect_weight, (int, float)) or cfg.effect_weight < 0:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import sys
 import time
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -46,16 +47,33 @@ def _hide(past: np.ndarray, hidden: np.ndarray) -> np.ndarray:
     return np.where(hidden[..., None], np.nan, past).astype(np.float32)
 
 
-def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden, rng, generator):
-    """The contrastive or ranking loss over the ego's embeddings in factual and counterfactual scenes."""
+@contextmanager
+def dropout_off(model):
+    """Passes without dropout (gradients still flow): for comparisons that should see only the removal."""
+    training = model.training
+    model.eval()
+    try:
+        yield
+    finally:
+        model.train(training)
+
+
+def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden, rng, generator, factual):
+    """The contrastive or ranking loss over the ego's embeddings in factual and counterfactual scenes.
+    ``factual``: the (past, valid) tensors the factual ``memory`` was encoded from."""
     rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
     if rows.size == 0:
         return memory.sum() * 0.0
     assert scenes.cf is not None and scenes.effects is not None     # training sets carry both (load_scenes)
     past, valid = to_tensors(_hide(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], hidden[rows]))
-    cf_memory = model.encode(past, valid, only=EGO)[0][:, 0, 0]              # (M, T, d)
-    anchor = model.embedding(memory[:, 0, EGO])                               # (B, p)
-    cf_emb = model.embedding(cf_memory)                                       # (M, p)
+    with dropout_off(model) if cfg.compare_without_dropout else nullcontext():
+        if cfg.compare_without_dropout:                                      # the factual pass again, without it
+            memory = model.encode(*factual, only=EGO)[0][:, 0]                # (B, 1, T, d): slot EGO alone
+            anchor = model.embedding(memory[:, 0])                            # (B, p)
+        else:
+            anchor = model.embedding(memory[:, 0, EGO])                       # (B, p)
+        cf_memory = model.encode(past, valid, only=EGO)[0][:, 0, 0]          # (M, T, d)
+        cf_emb = model.embedding(cf_memory)                                   # (M, p)
     B, K = len(idx), int(np.bincount(rows, minlength=len(idx)).max())
     slot = np.concatenate([np.arange(c) for c in np.bincount(rows, minlength=len(idx))])
     packed = torch.zeros(B, K, cf_emb.shape[-1])
@@ -119,7 +137,7 @@ class TrainingObjective(torch.nn.Module):
                     reg = losses.effect_loss(out["mu"][rows, 0], cf_out["mu"][:, 0], future[rows], cf_future,
                                              cf_target & target[rows])
         elif cfg.method in ("contrastive", "ranking"):
-            reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator)
+            reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator, (past, valid))
         weight = cfg.effect_weight if cfg.method == "counterfactual" else cfg.regulariser_weight
         return pred + weight * reg, pred, reg, stats
 

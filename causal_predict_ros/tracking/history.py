@@ -7,6 +7,9 @@ The predictor node feeds every accepted tracks frame to :meth:`TrackHistory.upda
 - a track missing for longer than ``forget_after`` is forgotten, so an id that comes back later (or is
   reused by the tracker for someone else) starts a fresh history; at most ``max_tracks`` tracks are
   kept (the least recently seen go first), so a stream of fresh ids cannot grow memory without bound;
+- a track keeps its samples of the last ``keep`` seconds, at most ``max_samples`` of them: stamped
+  faster than max_samples / keep per second, it loses its older half when it has that many, so
+  stamps cannot grow memory without bound either;
 - a frame not after the newest is out of order and refused (:class:`StaleFrame`), histories untouched.
   Time really jumping back (a bag looping, a simulator restarting) looks the same at its first frame,
   so it is told apart by what follows: ``confirm_jump`` consecutive frames that continue an older

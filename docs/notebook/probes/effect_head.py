@@ -5,11 +5,13 @@ pair and predicts the true effect (L1 loss, which is ACE itself). Feature sets: 
 last-step encodings of the ego and of j (from ``--model``), 10 hand-made pair features (relative
 position and velocity in the ego's heading frame, distance, time and distance of closest approach at
 constant velocity, both speeds, neighbours), or both. Trained on ``train``, scored on ``test``
-against the zero estimator and the model's own removal estimate (``causal-predict eval`` of the same
-model and test set gives that one: pass its JSON as ``--removal-json``).
+against the zero estimator (``causal-predict eval`` of the model on the same test set gives its own
+removal estimate's scores). With ``--joint E``, the head on both feature sets is also trained for E
+epochs together with the encoder (the effect loss alone: what the architecture can reach, forecasts
+not kept).
 
     .venv/bin/python docs/notebook/probes/effect_head.py --model synthetic_ranking_present \
-        --train /tmp/p14/train_present --test /tmp/p14/test_present --out /tmp/p14/effect_head.json
+        --train /tmp/p14/train_present --test /tmp/p14/test_present --out /tmp/p14/effect_head.json [--joint 10]
 """
 from __future__ import annotations
 
@@ -45,6 +47,14 @@ def pair_features(past: np.ndarray, present: np.ndarray) -> np.ndarray:
                            speeds[..., None], n[..., None]], -1).astype(np.float32)
 
 
+def usable(sub) -> tuple[np.ndarray, np.ndarray]:
+    """(scene, neighbour) of the pairs scored: present neighbours with a label, both with two last steps."""
+    ok = sub.present & np.isfinite(sub.effects[:, EGO]) & np.isfinite(sub.past[:, :, -2:]).all((-1, -2))
+    ok[:, EGO] = False
+    ok &= np.isfinite(sub.past[:, EGO:EGO + 1, -2:]).all((-1, -2))
+    return np.nonzero(ok)
+
+
 def pairs(model, scenes, chunk: int = 64):
     """Per (scene, neighbour) pair: encodings (2d), hand features (10), true effect, category."""
     enc, hand, true, cat = [], [], [], []
@@ -53,10 +63,7 @@ def pairs(model, scenes, chunk: int = 64):
         with torch.no_grad():
             memory = model.encode(*to_tensors(sub.past))[0][:, 0, :, -1].numpy()      # (B, N, d)
         feats = pair_features(sub.past, sub.present)
-        ok = sub.present & np.isfinite(sub.effects[:, EGO]) & np.isfinite(sub.past[:, :, -2:]).all((-1, -2))
-        ok[:, EGO] = False
-        ok &= np.isfinite(sub.past[:, EGO:EGO + 1, -2:]).all((-1, -2))
-        s, j = np.nonzero(ok)
+        s, j = usable(sub)
         enc.append(np.concatenate([memory[s, EGO], memory[s, j]], -1))
         hand.append(feats[s, j])
         true.append(sub.effects[s, EGO, j])
@@ -81,6 +88,45 @@ def fit(x: np.ndarray, y: np.ndarray, epochs: int = 60, seed: int = 0):
     return lambda z: net(torch.from_numpy((z - mean) / std)).detach().numpy()[:, 0]
 
 
+def joint(model, train, test, epochs: int, seed: int = 0, chunk: int = 64):
+    """The head on both feature sets trained with the encoder (effect loss only); test estimates."""
+    torch.manual_seed(seed)
+    d = model.cfg.d_model
+    hand_all = pair_features(train.past, train.present)
+    s, j = usable(train)
+    mean, std = hand_all[s, j].mean(0), hand_all[s, j].std(0) + 1e-6
+    head = torch.nn.Sequential(torch.nn.Linear(2 * d + 10, 128), torch.nn.GELU(), torch.nn.Linear(128, 128),
+                               torch.nn.GELU(), torch.nn.Linear(128, 1), torch.nn.Softplus())
+    opt = torch.optim.Adam([{"params": head.parameters(), "lr": 1e-3},
+                            {"params": model.parameters(), "lr": 1e-4}])
+
+    def estimate(sub):
+        memory = model.encode(*to_tensors(sub.past))[0][:, 0, :, -1]                  # (B, N, d)
+        s, j = usable(sub)
+        hand = torch.from_numpy((pair_features(sub.past, sub.present)[s, j] - mean) / std)
+        return head(torch.cat([memory[s, EGO], memory[s, j], hand], -1))[:, 0], sub.effects[s, EGO, j], \
+            sub.category[s, EGO, j]
+
+    rng = np.random.default_rng(seed)
+    model.train()
+    for _ in range(epochs):
+        order = rng.permutation(len(train))
+        for i in range(0, len(order), chunk):
+            est, true, _ = estimate(train.take(np.sort(order[i:i + chunk])))
+            loss = (est - torch.from_numpy(true.astype(np.float32))).abs().mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    model.eval()
+    out = [[], [], []]
+    with torch.no_grad():
+        for i in range(0, len(test), chunk):
+            est, true, cat = estimate(test.take(np.arange(i, min(i + chunk, len(test)))))
+            for k, a in enumerate((est.numpy(), true, cat)):
+                out[k].append(a)
+    return [np.concatenate(a) for a in out]
+
+
 def scores(true, est, cat) -> dict:
     err = np.abs(est - true)
     out = {"ace": float(err.mean())}
@@ -96,16 +142,22 @@ def main() -> None:
     ap.add_argument("--train", type=Path, required=True)
     ap.add_argument("--test", type=Path, required=True)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--joint", type=int, default=0, help="epochs of the head trained with the encoder")
     args = ap.parse_args()
     model = Predictor.load(args.model).model.eval()
-    train_enc, train_hand, train_true, _ = pairs(model, load_scenes(args.train))
-    test_enc, test_hand, test_true, test_cat = pairs(model, load_scenes(args.test))
+    train, test = load_scenes(args.train), load_scenes(args.test)
+    train_enc, train_hand, train_true, _ = pairs(model, train)
+    test_enc, test_hand, test_true, test_cat = pairs(model, test)
     result = {"train_pairs": len(train_true), "test_pairs": len(test_true),
               "zero": scores(test_true, np.zeros_like(test_true), test_cat)}
     for name, train_x, test_x in (("hand", train_hand, test_hand), ("encoder", train_enc, test_enc),
                                   ("both", np.c_[train_enc, train_hand], np.c_[test_enc, test_hand])):
         result[name] = scores(test_true, fit(train_x, train_true)(test_x), test_cat)
         print(name, result[name], flush=True)
+    if args.joint:
+        est, true, cat = joint(model, train, test, args.joint)
+        result[f"joint_{args.joint}_epochs"] = scores(true, est, cat)
+        print("joint", result[f"joint_{args.joint}_epochs"], flush=True)
     write_json(args.out, result)
 
 

@@ -37,6 +37,9 @@ class GroundTruth:
     def __init__(self) -> None:
         self.by_stamp: dict[int, dict] = {}
 
+    def add(self, stamp: float, columns: dict) -> None:
+        self.by_stamp[round(stamp * 1000)] = columns
+
     def at(self, stamp: float, tolerance_ms: int = 50) -> dict | None:
         key = round(stamp * 1000)
         near = [k for k in self.by_stamp if abs(k - key) <= tolerance_ms]
@@ -142,7 +145,7 @@ class Writer:
         self.agents: set[int] = set()             # ids of the windows written
 
     def add_truth(self, truth: decode.Truth) -> None:
-        self.truth.by_stamp[round(truth.stamp * 1000)] = truth.columns
+        self.truth.add(truth.stamp, truth.columns)
         self.newest_truth = max(self.newest_truth, truth.stamp)
 
     def release(self, now: float, final: bool = False) -> None:
@@ -150,9 +153,9 @@ class Writer:
         while waiting and (final or not self.labelled or waiting[0].end_of_past <= self.newest_truth + 0.05
                            or waiting[0].end_of_past < now - LABEL_WAIT):
             window = waiting.pop(0)
-            labels = self.truth.at(window.end_of_past) if self.labelled else None
+            labels = self.truth.at(window.end_of_past)
             # A window whose ground truth is missing is kept, unlabelled (NaN, NO_LABEL).
-            arrays = window_arrays(window, (NO_TRUTH if labels is None else labels) if self.labelled else None)
+            arrays = window_arrays(window, (labels or NO_TRUTH) if self.labelled else None)
             egos = int(arrays["complete"].sum())
             if egos:
                 self.counts["windows"] += 1

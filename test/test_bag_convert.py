@@ -333,3 +333,14 @@ def _running(pid: int) -> bool:
             return "zombie" not in f.read()
     except FileNotFoundError:
         return False
+
+
+def test_eval_reads_only_the_ground_truth_clouds(tmp_path):
+    """Another type on the ground-truth topic is not ground truth: eval (like convert) leaves it unread."""
+    store = typestore()
+    frames = crowd_frames()
+    text = [("/crowd/causal_effects_gt", "std_msgs/msg/String", t, store.types["std_msgs/msg/String"](data="x"))
+            for t, _, _ in frames[::4]]
+    write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", frames, extra=text)
+    result = evaluate(tmp_path / "bag", "synthetic_ranking_present", progress=False)
+    assert result["scored"] > 0 and result["malformed_messages"] == 0 and result["ace"] is None

@@ -4,7 +4,8 @@ Every tracks frame goes through :class:`OnlinePredictor` (the node's checks, lim
 resampling, association and Predictor) and is forecast, as the node forecasts every frame it takes;
 the forecasts are scored against the bag's own later frames with constant velocity on the same agents
 (evaluation/online.py, the demo's scorer). When the bag holds ``/crowd/causal_effects_gt``, the effects
-are estimated at the frames that have ground truth and scored against it.
+are estimated at the frames that have ground truth and scored against it. The bag is read and decoded
+in a second process, as for ``bag convert`` (bags/decode.py).
 """
 from __future__ import annotations
 
@@ -14,13 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import BagError, CausalPredictError, TableError
+from ..errors import BagError, CausalPredictError
 from ..evaluation.latency import latency_percentiles
 from ..evaluation.online import OnlineScorer
 from ..files import write_json
 from ..io import crowd
 from ..io.crowd import to_sec
-from . import bagio, formats
+from . import bagio, decode, formats
 
 
 def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = True, progress: bool = True,
@@ -36,32 +37,32 @@ def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = Tr
         track = formats.track_connection(reader.connections, topic)
         if track is None or track.msgtype not in formats.READERS:
             raise BagError(f"{bag}: no track topic" + (f" {topic}" if topic else ""))
-        gt = [c for c in reader.connections if c.topic == bagio.GROUND_TRUTH_TOPIC] if effects else []
+        gt = [c for c in reader.connections
+              if c.topic == bagio.GROUND_TRUTH_TOPIC and c.msgtype == bagio.POINTCLOUD2] if effects else []
         bagio.check_types(reader, [track, *gt])
         # Ground truth is recorded after the frame it labels: know its stamps before replaying.
         truth_stamps = {round(to_sec(m.header.stamp) * 1000) for _, _, m in bagio.messages(reader, gt)}
-        online = OnlinePredictor(predictor, effects=bool(gt))
-        scorer = OnlineScorer()
-        times: dict[str, list] = {"forecasts": [], "effects": []}
-        counts = {"frames": 0, "frames_refused": 0, "malformed_messages": 0}
-        last_scene, span = None, [np.inf, -np.inf]
-        t_start = time.perf_counter()
+    online = OnlinePredictor(predictor, effects=bool(gt))
+    scorer = OnlineScorer()
+    times: dict[str, list] = {"forecasts": [], "effects": []}
+    counts = {"frames": 0, "frames_refused": 0, "malformed_messages": 0}
+    last_scene, span = None, [np.inf, -np.inf]
+    t_start = time.perf_counter()
+    with decode.DecodedBag(bag, track, gt) as events:
         bar = tqdm(total=track.msgcount + sum(c.msgcount for c in gt), desc="bag eval", unit="msg",
                    disable=not progress, file=sys.stderr)
-        for conn, _, msg in bagio.messages(reader, [track, *gt]):
+        for event in events:
             bar.update()
-            try:
-                if conn is not track:
-                    scorer.add_truth(to_sec(msg.header.stamp), crowd.read_effects(msg))
-                    continue
-                header, ids, pos = formats.read_frame(conn.msgtype, msg)
-            except TableError:
+            if isinstance(event, decode.Truth):
+                scorer.add_truth(event.stamp, crowd.effects_by_pair(event.columns))
+                continue
+            if not isinstance(event, decode.Frame):
                 counts["malformed_messages"] += 1
                 continue
-            stamp = to_sec(header.stamp)
+            stamp = event.stamp
             counts["frames"] += 1
             try:
-                window = online.add(stamp, ids, pos)
+                window = online.add(stamp, event.ids, event.positions)
             except CausalPredictError:
                 counts["frames_refused"] += 1
                 continue

@@ -18,3 +18,8 @@ NON_CAUSAL, AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL = 0, 1, 2, 3
 NO_LABEL = 255          # the agent itself, or an empty slot
 
 EGO = 0                 # the agent slot that datasets are filtered for and that training and metrics score
+
+# How a Predictor estimates effects (model/predictor.py, docs/interfaces.md "Effect estimators"):
+# "removal" forecasts again with each agent's history deleted (the paper's estimator), "head" asks the
+# model's learned effect head in the forecasts' own pass, "model" the head where the model has one.
+EFFECT_ESTIMATORS = ("model", "removal", "head")

@@ -184,10 +184,37 @@ def test_compare_without_dropout_leaves_the_removal_alone_in_the_comparison(data
         cfg = TrainConfig(method=method, cf_per_scene=3, compare_without_dropout=without_dropout,
                           pair_min_gap=0.0, margin=1.0)          # every pair hinged: a loss that is not 0
         torch.manual_seed(draw)
-        _, _, reg, _ = TrainingObjective(model, cfg)(scenes, idx, np.random.default_rng(0),
+        _, _, reg, _, _ = TrainingObjective(model, cfg)(scenes, idx, np.random.default_rng(0),
                                                      torch.Generator().manual_seed(0))
         return float(reg.detach())
 
     assert regulariser(True, 1) == regulariser(True, 2) != 0.0
     assert regulariser(False, 1) != regulariser(False, 2)
     assert model.training                                          # left in training mode
+
+
+def test_others_only_keeps_the_egos_past_and_changes_only_the_others(data):
+    """Counterfactual scenes that differ from the factual one only in the ego's past: the removal
+    estimate sees an effect, the others-only estimate none."""
+    import torch
+
+    from causal_predict_ros import Predictor
+    from causal_predict_ros.evaluation.metrics import evaluate, removal_estimates, scene_forecasts
+    from causal_predict_ros.model.autobots import Forecaster, ModelConfig
+    from causal_predict_ros.sim.scene_set import SceneSet, load_scenes
+    torch.manual_seed(0)
+    predictor = Predictor(Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16))))
+    scenes = load_scenes(data / "val")
+    traj = np.concatenate([scenes.past, scenes.future], 2)
+    cf = np.repeat(traj[:, None], traj.shape[1], 1)                  # [s, j]: the factual scene ...
+    cf[:, :, 0, :8] += np.linspace(0, 0.5, 8)[:, None]               # ... with the ego's past bent
+    bent = SceneSet(scenes.past, scenes.future, scenes.present, cf, scenes.effects, scenes.category, "start")
+    idx = np.arange(len(bent))
+    factual, _ = scene_forecasts(predictor, bent, idx, False)
+    s, a = np.nonzero(bent.present)
+    keep = a != 0
+    plain = removal_estimates(predictor, bent, s[keep], a[keep], factual[s[keep]])
+    others = removal_estimates(predictor, bent, s[keep], a[keep], factual[s[keep]], keep_ego_past=True)
+    assert plain.min() > 1e-3 and np.abs(others).max() < 1e-5
+    assert set(evaluate(predictor, bent)["others_only"]) == {"ace_dc", "ace_ic", "slope_direct", "slope_indirect"}
+    assert "others_only" not in evaluate(predictor, bent, others_only=False)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import BagError, CausalPredictError
+from ..errors import BagError, CausalPredictError, UsageError
 from ..evaluation.latency import latency_percentiles
 from ..evaluation.online import OnlineScorer
 from ..files import write_json
@@ -25,14 +25,17 @@ from . import bagio, decode, formats
 
 
 def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = True, progress: bool = True,
-             plots: Path | None = None) -> dict:
+             plots: Path | None = None, estimator: str = "model") -> dict:
     from tqdm import tqdm
 
     from ..model import allocator
     from ..model.predictor import Predictor
     from ..tracking.online import OnlinePredictor
     allocator.no_primitive_cache()                      # removal passes of changing shapes: see allocator.py
-    predictor = Predictor.load(model, threads=1)        # the node's default: one thread per pass
+    try:
+        predictor = Predictor.load(model, threads=1, estimator=estimator)   # the node's default: one thread
+    except ValueError as e:                                                 # an estimator the model lacks
+        raise UsageError(str(e)) from None
     with bagio.open_bag(bag) as reader:
         track = formats.track_connection(reader.connections, topic)
         if track is None or track.msgtype not in formats.READERS:
@@ -100,7 +103,7 @@ def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = Tr
 
 def run(args) -> int:
     result = evaluate(args.bag, args.model, args.topic, effects=not args.no_effects, progress=not args.quiet,
-                      plots=args.plots)
+                      plots=args.plots, estimator=args.estimator)
     write_json(args.json, result)
     cv = "" if result["cv_ade"] is None else f" (constant velocity {result['cv_ade']:.3f} / {result['cv_fde']:.3f})"
     ade = "-" if result["ade"] is None else f"{result['ade']:.3f} / {result['fde']:.3f}"

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import DatasetError, UsageError
 from ..files import write_json
+from .options import ESTIMATOR_HELP, ESTIMATORS
 
 
 def _override(items):
@@ -42,6 +43,7 @@ def add_parsers(sub) -> None:
     e.add_argument("--plots", type=Path, help="folder for plots (ACE by quantile, estimated vs true effect)")
     e.add_argument("--max-scenes", type=int, help="evaluate a random subset of this many scenes")
     e.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    e.add_argument("--estimator", choices=ESTIMATORS, default="model", help=ESTIMATOR_HELP)
     e.set_defaults(run=cmd_eval)
 
 
@@ -66,11 +68,14 @@ def cmd_eval(args) -> int:
         raise UsageError("--max-scenes must be positive")
     if args.threads < 1:
         raise UsageError("--threads must be positive")
-    predictor = Predictor.load(args.model, threads=args.threads)
+    try:
+        predictor = Predictor.load(args.model, threads=args.threads, estimator=args.estimator)
+    except ValueError as e:                     # an estimator the model lacks
+        raise UsageError(str(e)) from None
     scenes = load_scenes(args.data)
     metrics = evaluate(predictor, scenes, max_scenes=args.max_scenes)
     pairs = metrics.pop("_pairs", None)
-    metrics.update(model=str(args.model), data=str(args.data))
+    metrics.update(model=str(args.model), data=str(args.data), estimator=predictor.estimator)
     if args.plots:
         from ..evaluation.plots import effect_scatter, forecast_scenes
         shown = np.arange(min(6, len(scenes)))

@@ -2,8 +2,9 @@
 how well the estimates order the true effects (AUC of causal against non-causal, Spearman).
 
 Forecasts come from :meth:`Predictor.forecast`, the one prediction path of the project. The estimated
-effect of neighbour j on the ego is the mean distance between the ego's forecast given the factual
-scene and given the counterfactual scene without j (both in the world frame).
+effect of neighbour j on the ego is the predictor's (``Predictor.estimator``): its model's effect
+head, or the mean distance between the ego's forecast given the factual scene and given the
+counterfactual scene without j (both in the world frame).
 """
 from __future__ import annotations
 
@@ -51,27 +52,60 @@ def scene_forecasts(predictor, scenes: SceneSet, idx: np.ndarray, with_effects: 
     """Ego forecasts for the factual scenes and, optionally, the ego's estimated effect of each neighbour.
 
     Returns the ego's factual forecasts (len(idx), 12, 2) and estimated effects (len(idx), N) (NaN
-    where no neighbour). Only the ego is decoded; every agent still shapes its forecast."""
+    where no neighbour). Only the ego is decoded; every agent still shapes its forecast. The estimate
+    is the predictor's (``Predictor.estimator``): the effect head's, or the ego forecast again in each
+    counterfactual scene (for ``present`` labels, the factual scene without the agent's history)."""
     factual = np.concatenate([predictor.forecast(scenes.past[idx[i:i + chunk]], agent=EGO)
                               for i in range(0, len(idx), chunk)])
     if not with_effects:
         return factual, None
-    assert scenes.cf is not None        # with_effects asks for the counterfactual scenes
     N = scenes.present.shape[1]
     est = np.full((len(idx), N), np.nan)
     rows, agents = np.nonzero(scenes.present[idx])
     keep = agents != EGO
     rows, agents = rows[keep], agents[keep]
-    for i in range(0, len(rows), chunk * 4):
-        r, a = rows[i:i + chunk * 4], agents[i:i + chunk * 4]
-        cf_past = scenes.cf[idx[r], a, :, :OBS_FRAMES].astype(np.float32)
-        cf_fc = predictor.forecast(cf_past, agent=EGO)
-        est[r, a] = np.linalg.norm(cf_fc - factual[r], axis=-1).mean(-1)
+    if predictor.estimator == "head":
+        head = np.concatenate([predictor.effect_rows(scenes.past[idx[i:i + chunk]], EGO)
+                               for i in range(0, len(idx), chunk)])
+        est[rows, agents] = head[rows, agents]
+        return factual, est
+    est[rows, agents] = removal_estimates(predictor, scenes, idx[rows], agents, factual[rows], chunk=chunk * 4)
     return factual, est
 
 
-def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: int = 0) -> dict:
-    """Metrics of the ego (slot 0) over a scene set; ACE keys are None without causal labels."""
+def removal_estimates(predictor, scenes: SceneSet, scene: np.ndarray, agent: np.ndarray, factual: np.ndarray,
+                      keep_ego_past: bool = False, chunk: int = 256) -> np.ndarray:
+    """The removal estimate of each (scene, agent) pair's effect on the ego: the distance (mean over the
+    12 steps) between the ego's factual forecast (factual (M, 12, 2)) and its forecast in the scene
+    without the agent. ``keep_ego_past``: the counterfactual scene with the ego's factual past, so
+    that only the others' pasts differ (for ``start`` labels, where the removal changes the ego's own
+    past too: what the model infers from the others alone)."""
+    assert scenes.cf is not None        # estimates need the counterfactual scenes
+    out = np.empty(len(scene))
+    for i in range(0, len(scene), chunk):
+        s, a = scene[i:i + chunk], agent[i:i + chunk]
+        cf_past = scenes.cf[s, a, :, :OBS_FRAMES].astype(np.float32)
+        if keep_ego_past:
+            cf_past[:, EGO] = scenes.past[s, EGO]
+        cf_fc = predictor.forecast(cf_past, agent=EGO)
+        out[i:i + chunk] = np.linalg.norm(cf_fc - factual[i:i + chunk], axis=-1).mean(-1)
+    return out
+
+
+def _slopes(true, est, cat, pair) -> dict:
+    """Slope of estimated on true effect for direct and indirect causal neighbours (None for < 3)."""
+    out = {}
+    for key, code in (("slope_direct", DIRECT_CAUSAL), ("slope_indirect", INDIRECT_CAUSAL)):
+        m = pair & (cat == code)
+        out[key] = float(np.polyfit(true[m], est[m], 1)[0]) if m.sum() > 2 else None
+    return out
+
+
+def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: int = 0,
+             others_only: bool = True) -> dict:
+    """Metrics of the ego (slot 0) over a scene set; ACE keys are None without causal labels.
+    ``others_only``: for ``start`` labels and the removal estimator, also the estimate with the ego's
+    own past kept (key ``others_only``)."""
     n = len(scenes)
     idx = np.arange(n)
     if max_scenes is not None and max_scenes < n:
@@ -102,8 +136,17 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
                                   "ace": float(err[pair][bins == q].mean()) if (bins == q).any() else None}
                                  for q in range(QUANTILES)]
     # Regression of estimated on true effect, for causal agents (the paper's under-estimation finding).
-    for key, code in (("slope_direct", DIRECT_CAUSAL), ("slope_indirect", INDIRECT_CAUSAL)):
-        m = pair & (cat == code)
-        result[key] = float(np.polyfit(true[m], est[m], 1)[0]) if m.sum() > 2 else None
+    result.update(_slopes(true, est, cat, pair))
+    if others_only and scenes.removal == "start" and predictor.estimator == "removal":
+        # The same with the ego's factual past in every counterfactual scene: how much of the estimate
+        # comes from the others' changed pasts rather than the ego's own.
+        r, a = np.nonzero(pair)
+        others = np.full_like(est, np.nan)
+        others[r, a] = removal_estimates(predictor, scenes, idx[r], a, factual[r], keep_ego_past=True)
+        err_o = np.abs(others - true)
+        result["others_only"] = {**{key: float(err_o[pair & (cat == code)].mean()) if (pair & (cat == code)).any()
+                                    else None for key, code in (("ace_dc", DIRECT_CAUSAL),
+                                                                ("ace_ic", INDIRECT_CAUSAL))},
+                                 **_slopes(true, others, cat, pair)}
     result["_pairs"] = {"true": true[pair], "estimated": est[pair], "category": cat[pair]}
     return result

@@ -27,6 +27,7 @@ from ..constants import OBS_FRAMES as OBS
 from ..constants import PRED_FRAMES as PRED
 from ..errors import ConfigError
 from . import fast_layers, frames
+from .effect_head import EffectHead
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,9 @@ class ModelConfig:
     # Per encoder layer, the distance (m) within which social attention links two agents at a step;
     # None links every pair. A radius keeps a removal's influence local, which removal_effects exploits.
     social_radius: tuple | None = None
+    # Width of the learned effect estimator (effect_head.py) that forward(with_effects=True) runs; 0: none
+    # (the model's effects then come from removing each agent, removal.py).
+    effect_head: int = 0
 
     def __post_init__(self):
         if self.social_radius is not None and len(self.social_radius) != self.encoder_layers:
@@ -180,6 +184,7 @@ class Forecaster(nn.Module):
         self.head = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, 4))
         p1, p2 = cfg.projection
         self.projection = nn.Sequential(nn.Linear(OBS * d, p1), nn.ReLU(), nn.Linear(p1, p2))
+        self.effect_head = EffectHead(d, OBS, cfg.effect_head) if cfg.effect_head else None
 
     def inputs(self, hist, valid):
         """Everything the layers need that no counterfactual changes: embedded histories (B, N, T, d),
@@ -262,18 +267,32 @@ class Forecaster(nn.Module):
         out = self.head(q).view(B, V, N, PRED, 4)
         return out[..., :2], torch.nn.functional.softplus(out[..., 2:]) + 1e-3
 
-    def forward(self, hist, valid, keep=None, only: int | None = None):
+    def forward(self, hist, valid, keep=None, only: int | None = None, with_effects: bool = False):
         """Forecasts in the world frame: dict(mu, scale (B, V, N, 12, 2), memory, origin, rot).
 
         ``only``: decode just that agent slot (N = 1 in the outputs), when only its forecast is needed.
+        ``with_effects``: also the effect head's estimates, ``effects`` (B, N, N) [i, j] (one variant, every
+        agent: no ``keep`` or ``only``).
         """
         memory, origin, rot, pad = self.encode(hist, valid, keep, only)
+        effects = self.pair_effects(hist, valid, memory, origin, rot) if with_effects else None
         if only is not None:
             s = slice(only, only + 1)
             origin, rot, pad = origin[:, s], rot[:, s], pad[:, s]
         mu, scale = self.decode(memory, pad)
         mu_world = frames.to_world(mu, origin[:, None], rot[:, None])
-        return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot}
+        return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot,
+                "effects": effects}
+
+    def pair_effects(self, hist, valid, memory, origin, rot):
+        """The effect head's (B, N, N) estimates from ``encode``'s outputs of one variant with every agent."""
+        if self.effect_head is None:
+            raise ConfigError("this model has no effect head (model config effect_head: 0)")
+        if memory.shape[1] != 1 or memory.shape[2] != hist.shape[1]:
+            raise ValueError("the effect head needs one variant with every agent encoded")
+        hist = torch.where(valid[..., None], hist, torch.zeros_like(hist))
+        pairs = pair_features(hist, valid, origin, rot).transpose(1, 2)      # (B, N, T, N, 7) [i, t, j]
+        return self.effect_head(memory[:, 0, :, -1], pairs, valid)
 
     def embedding(self, memory: torch.Tensor) -> torch.Tensor:
         """The regulariser's L2-normalised projection of encoded histories (..., T, d) -> (..., p)."""

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..constants import EFFECT_ESTIMATORS
 from . import allocator, checkpoint
 from .autobots import OBS, PRED, Forecaster
 from .removal import removal_effects
@@ -66,22 +67,38 @@ def resolve_model(name_or_path) -> Path:
     return p
 
 
+ESTIMATORS = EFFECT_ESTIMATORS      # constants.py says what each one is
+
+
+def choose_estimator(model: Forecaster, estimator: str = "model") -> str:
+    """The estimator ``estimator`` names for ``model``: "removal" or "head"; ValueError if it cannot."""
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"effect estimator must be one of {', '.join(ESTIMATORS)}, not {estimator!r}")
+    if estimator == "model":
+        return "head" if model.effect_head is not None else "removal"
+    if estimator == "head" and model.effect_head is None:
+        raise ValueError("effect estimator 'head' needs a model with an effect head; this one has none")
+    return estimator
+
+
 class Predictor:
-    def __init__(self, model: Forecaster, metadata: dict | None = None):
+    def __init__(self, model: Forecaster, metadata: dict | None = None, estimator: str = "model"):
         self.model = model.eval()
         self.metadata = metadata or {}
+        self.estimator = choose_estimator(model, estimator)
 
     @classmethod
-    def load(cls, path, threads: int | None = None, retain_memory: bool = True) -> Predictor:
+    def load(cls, path, threads: int | None = None, retain_memory: bool = True, estimator: str = "model") -> Predictor:
         """Load a checkpoint (raises ModelLoadError). ``threads`` sets torch's intra-op thread count;
         ``retain_memory`` has this process keep freed memory for the next call (allocator.py: the
-        removal pass runs faster without page faults, at its peak resident size)."""
+        removal pass runs faster without page faults, at its peak resident size); ``estimator``: how
+        ``predict`` estimates effects (ESTIMATORS; ValueError for one the model cannot run)."""
         if threads is not None:
             torch.set_num_threads(int(threads))
         if retain_memory:
             allocator.retain_freed_memory()
         model, metadata = checkpoint.load(resolve_model(path))
-        return cls(model, metadata)
+        return cls(model, metadata, estimator)
 
     @staticmethod
     def check_history(history, batched: bool = False) -> np.ndarray:
@@ -127,6 +144,22 @@ class Predictor:
         mu = self._forward(h)
         return np.where(valid[:, :, -1, None, None], mu, np.nan)
 
+    def effect_rows(self, histories, agent: int) -> np.ndarray:
+        """The effect head's estimates of every agent's effect on ``agent``, for a batch of scenes:
+        (B, N, 8, 2) -> (B, N); 0 for agents never observed, NaN for ``agent`` itself and where it has no
+        last observation. Needs estimator "head" (the removal estimator of a batch is ``forecast`` of
+        each scene without the agent)."""
+        if self.estimator != "head":
+            raise ValueError("effect_rows needs the head estimator")
+        h = self.check_history(histories, batched=True)
+        hist, valid, _ = self._tensors(h)
+        with torch.inference_mode():
+            rows = self.model(hist, valid, with_effects=True)["effects"][:, agent].double().numpy()
+        rows = np.where(valid.numpy().any(-1), rows, 0.0)
+        rows[:, agent] = np.nan
+        rows[~valid[:, agent, -1].numpy()] = np.nan
+        return rows
+
     def predict(self, history, effects: bool = True) -> Prediction:
         h = self.check_history(history)
         N = h.shape[0]
@@ -138,7 +171,12 @@ class Predictor:
             return Prediction(np.where(has_forecast[:, None, None], mu, np.nan), None)
         hist, valid, anchor = self._tensors(h[None])
         with torch.inference_mode():
-            mu, gap = removal_effects(self.model, hist, valid)
+            if self.estimator == "head":
+                out = self.model(hist, valid, with_effects=True)
+                # An agent never observed has no history to remove: like the removal estimate, exactly 0.
+                mu, gap = out["mu"][0, 0], torch.where(valid[0].any(-1), out["effects"][0], 0.0)
+            else:
+                mu, gap = removal_effects(self.model, hist, valid)
         forecasts = np.where(has_forecast[:, None, None], mu.double().numpy() + anchor[0], np.nan)
         out_effects = gap.double().numpy()
         out_effects[~has_forecast] = np.nan

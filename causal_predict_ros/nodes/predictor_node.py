@@ -6,10 +6,12 @@ pending window. Two worker threads follow, each taking only the newest window wa
 never queues stale work):
 - the forecast worker runs one forward pass and publishes forecasts and their markers at once, which
   is what a planner is waiting for;
-- the effects worker takes the newest forecast window once its previous removal pass is done, has
-  the pass computed by a child process at a lower CPU priority (tracking/effects_process.py), and
-  publishes every neighbour's effect and the causal-link markers. Effects therefore come at the rate
-  the CPU allows (every frame for small crowds), never delaying the forecasts behind them.
+- with the removal estimator, the effects worker takes the newest forecast window once its previous
+  removal pass is done, has the pass computed by a child process at a lower CPU priority
+  (tracking/effects_process.py), and publishes every neighbour's effect and the causal-link markers.
+  Effects therefore come at the rate the CPU allows, never delaying the forecasts behind them. A
+  model's effect head instead gives the effects in the forecast pass itself, so the forecast worker
+  publishes both, for every frame (parameter ``effect_estimator``).
 Malformed frames (bad layout, NaN or out-of-bound coordinates, duplicate ids, another frame_id, stamps
 going backwards) are rejected and counted; the node keeps serving the valid ones. Work per frame is
 bounded (``max_agents``, ``max_effect_agents``: tracking/online.py). Outputs carry the stamp of the
@@ -39,8 +41,8 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..constants import CAUSAL_MIN
-from ..errors import CausalPredictError, FrameError
+from ..constants import CAUSAL_MIN, EFFECT_ESTIMATORS
+from ..errors import CausalPredictError, FrameError, ParameterError
 from ..evaluation.latency import latency_percentiles
 from ..io import crowd as tables
 from ..io import table
@@ -81,10 +83,19 @@ class PredictorNode(Node):
                                              "get forecasts without effects", low=2, high=10000),
             max_coordinate=common.declare(self, "max_coordinate", MAX_COORDINATE, "a frame with |x| or |y| above "
                                           "this (m) is rejected", low=1.0, high=1e9))
-        predictor = Predictor.load(model, threads=threads)
-        # Effects are best-effort, in a process of their own (tracking/effects_process.py): the
-        # forecasts, callbacks and DDS keep their latency however long a removal pass takes.
-        self.effects_process = EffectsProcess(resolve_model(model), threads) if effects else None
+        estimator = common.declare(self, "effect_estimator", "model", "how effects are estimated: model (the "
+                                   "model's own way: its effect head if it has one), removal (forecast again without "
+                                   "each agent, the paper's), head (the model's learned effect head)",
+                                   choices=EFFECT_ESTIMATORS)
+        try:
+            predictor = Predictor.load(model, threads=threads, estimator=estimator)
+        except ValueError as e:                 # an estimator the model cannot run
+            raise ParameterError(f"parameter effect_estimator: {e}") from None
+        # The removal pass is best-effort, in a process of its own (tracking/effects_process.py): the
+        # forecasts, callbacks and DDS keep their latency however long it takes. An effect head needs
+        # none: its effects come with the forecasts, from the same pass.
+        removal = effects and predictor.estimator == "removal"
+        self.effects_process = EffectsProcess(resolve_model(model), threads) if removal else None
         history = TrackHistory(max_gap=max_gap, forget_after=forget, max_coordinate=limits.max_coordinate,
                                max_tracks=limits.max_tracks)
         self.online = OnlinePredictor(predictor, effects, history, effects_predictor=self.effects_process,
@@ -111,12 +122,13 @@ class PredictorNode(Node):
         self.agents = 0
         self.last_rejection = ""
         self.workers = [threading.Thread(target=self.forecast_work, name="forecasts", daemon=True)]
-        if effects:
+        if removal:
             self.workers.append(threading.Thread(target=self.effects_work, name="effects", daemon=True))
         for worker in self.workers:
             worker.start()
         self.create_timer(1.0, self.on_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"model {model}, input {self.input}, effects {'on' if effects else 'off'}")
+        self.get_logger().info(f"model {model}, input {self.input}, effects "
+                               f"{predictor.estimator if effects else 'off'}")
 
     # --- input -------------------------------------------------------------------------------------
     def on_cloud(self, msg: PointCloud2) -> None:
@@ -160,16 +172,26 @@ class PredictorNode(Node):
         while (job := self.to_forecast.take()) is not None:
             window, header, arrival = job
             out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
-            if not self.run_stage("forecast", lambda w=window, h=out_header: self.publish_forecasts(
-                    self.online.forecast(w), h)):
+            with_effects = self.online.effects and self.online.one_pass
+            if not self.run_stage("forecast", lambda w=window, h=out_header, e=with_effects: self.publish(w, h, e)):
                 continue
             if self.closing.is_set():
                 return
             self.predicted += 1
             self.agents = len(window.ids)
             self.latency.append(time.perf_counter() - arrival)
-            if self.online.effects:
+            if with_effects:
+                self.with_effects += 1
+                self.effects_latency.append(self.latency[-1])
+            elif self.online.effects:
                 self.to_effects.put(job)
+
+    def publish(self, window, header: Header, with_effects: bool) -> None:
+        """Forecasts, and with ``with_effects`` the effects of the same pass (an effect head's)."""
+        result = self.online.predict(window) if with_effects else self.online.forecast(window)
+        self.publish_forecasts(result, header)
+        if with_effects:
+            self.publish_effects(result, header)
 
     def effects_work(self) -> None:
         while (job := self.to_effects.take()) is not None:

@@ -37,6 +37,10 @@ class TrainConfig:
     # contrastive/ranking: the ego's factual and counterfactual embeddings that the regulariser compares
     # from passes without dropout, so that they differ by the removal alone (the prediction loss keeps it)
     compare_without_dropout: bool = False
+    # Any method: weight of the effect head's loss (losses.effect_head_loss) against every labelled pair's
+    # present-removal effect; needs a model with an effect head (model: effect_head: WIDTH) and labels
+    effect_head_weight: float = 0.0
+    effect_head_log_weight: float = 0.0   # the head loss's log-space term (losses.effect_head_loss)
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
     max_train_scenes: int | None = None
     val_scenes: int = 500
@@ -63,8 +67,11 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     for name in ("keep_epochs", "freeze_projection", "ranking_relative", "compare_without_dropout"):
         if not isinstance(getattr(cfg, name), bool):
             raise ConfigError(f"{name} must be true or false, not {getattr(cfg, name)!r}")
-    if not isinstance(cfg.effect_weight, (int, float)) or cfg.effect_weight < 0:
-        raise ConfigError(f"effect_weight must be a number of at least 0, not {cfg.effect_weight!r}")
+    for name in ("effect_weight", "effect_head_weight", "effect_head_log_weight"):
+        if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) < 0:
+            raise ConfigError(f"{name} must be a number of at least 0, not {getattr(cfg, name)!r}")
+    if cfg.effect_head_weight > 0 and not cfg.model.effect_head:
+        raise ConfigError("effect_head_weight needs a model with an effect head (model: effect_head: WIDTH)")
     for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight"):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) <= 0:
             raise ConfigError(f"{name} must be a positive number, not {getattr(cfg, name)!r}")

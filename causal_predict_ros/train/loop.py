@@ -10,6 +10,7 @@ import csv
 import sys
 import time
 from contextlib import contextmanager, nullcontext
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +29,7 @@ from . import losses
 from .config import TrainConfig
 from .data import batches, counterfactual_batch, to_tensors
 
-METRIC_FIELDS = ["epoch", "loss", "pred_loss", "reg_loss", "train_ade", "val_ade", "val_fde", "val_ace",
+METRIC_FIELDS = ["epoch", "loss", "pred_loss", "reg_loss", "head_loss", "train_ade", "val_ade", "val_fde", "val_ace",
                  "val_ace_nc", "val_ace_dc", "val_ace_ic", "scenes_per_s", "epoch_s", "lr"]
 
 
@@ -114,9 +115,13 @@ class TrainingObjective(torch.nn.Module):
         past, valid = to_tensors(_hide(scenes.past[idx], hidden))
         future = torch.from_numpy(scenes.future[idx])
         target = torch.from_numpy(scenes.present[idx] & np.isfinite(scenes.future[idx]).all((-1, -2)))
-        out = model(past, valid)
+        out = model(past, valid, with_effects=cfg.effect_head_weight > 0)
         pred, stats = losses.prediction_loss(out, future, target, cfg.ade_fde_weight)
-        reg = pred * 0.0
+        reg = head = pred * 0.0
+        if cfg.effect_head_weight > 0:
+            assert scenes.effects is not None       # run() refuses a training set without labels
+            true = torch.from_numpy(scenes.effects[idx].astype(np.float32))
+            head = losses.effect_head_loss(out["effects"], true, torch.isfinite(true), cfg.effect_head_log_weight)
         if cfg.method in ("augment", "counterfactual"):
             # augment: one scene without a non-causal neighbour; counterfactual: cf_per_scene scenes
             # without any neighbour, causal ones included, so the forecasts learn each removal's effect.
@@ -139,7 +144,7 @@ class TrainingObjective(torch.nn.Module):
         elif cfg.method in ("contrastive", "ranking"):
             reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator, (past, valid))
         weight = cfg.effect_weight if cfg.method == "counterfactual" else cfg.regulariser_weight
-        return pred + weight * reg, pred, reg, stats
+        return pred + weight * reg + cfg.effect_head_weight * head, pred, reg, head, stats
 
 
 def _open_log(path: Path, resume: bool):
@@ -174,12 +179,20 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         # A converted bag without ground truth has tracks only: enough for the prediction loss alone.
         raise DatasetError(f"{cfg.train_data}: no causal labels (a converted bag without ground truth?); "
                            f"method {cfg.method} needs them, baseline does not")
+    if cfg.effect_head_weight > 0 and (train.effects is None or train.removal != "present"):
+        # The head estimates what happens if a person is gone from now on: present-removal labels.
+        raise DatasetError(f"{cfg.train_data}: effect_head_weight needs present-removal labels "
+                           f"(sim generate --removal present, or a bag recorded with ground truth), "
+                           f"not {train.removal or 'none'}")
     model = Forecaster(cfg.model)
     if cfg.init:
         init_model, _ = checkpoint.load(Path(cfg.init))
-        if init_model.cfg != cfg.model:
+        # A model without an effect head may start one that has it: the head then starts untrained.
+        head = init_model.cfg.effect_head
+        if replace(init_model.cfg, effect_head=cfg.model.effect_head) != cfg.model or \
+                head not in (0, cfg.model.effect_head):
             raise ConfigError(f"init checkpoint {cfg.init} has a different model config than this run")
-        model.load_state_dict(init_model.state_dict())
+        model.load_state_dict(init_model.state_dict(), strict=head == cfg.model.effect_head)
     if cfg.freeze_projection:
         model.projection.requires_grad_(False)
     optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,
@@ -214,27 +227,28 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
             rng = np.random.default_rng([cfg.seed, epoch])
             model.train()
             chunks = batches(len(train), cfg.batch_size, rng, rank, world)
-            sums = np.zeros(4)
+            sums = np.zeros(5)
             t0 = time.time()
             bar = tqdm(chunks, desc=f"{cfg.method} epoch {epoch + 1}/{cfg.epochs}", disable=not progress or rank)
             for idx in bar:
-                loss, pred, reg, stats = objective(train, idx, np.random.default_rng([cfg.seed, epoch, int(idx[0])]),
-                                                   generator)
+                rng_batch = np.random.default_rng([cfg.seed, epoch, int(idx[0])])
+                loss, pred, reg, head, stats = objective(train, idx, rng_batch, generator)
                 optimiser.zero_grad(set_to_none=True)
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
                 optimiser.step()
-                sums += [loss.item(), pred.item(), reg.item(), stats["ade"]]
+                sums += [loss.item(), pred.item(), reg.item(), head.item(), stats["ade"]]
                 bar.set_postfix(loss=f"{loss.item():.3f}", ade=f"{stats['ade']:.3f}")
             epoch_s = time.time() - t0
             if rank != 0:
                 continue
             model.eval()
-            metrics = evaluate(Predictor(model), val, max_scenes=cfg.val_scenes, seed=0)
+            metrics = evaluate(Predictor(model), val, max_scenes=cfg.val_scenes, seed=0, others_only=False)
             model.train()
             n = max(len(chunks), 1)
             row = {"epoch": epoch + 1, "loss": sums[0] / n, "pred_loss": sums[1] / n, "reg_loss": sums[2] / n,
-                   "train_ade": sums[3] / n, "val_ade": metrics["ade"], "val_fde": metrics["fde"],
+                   "head_loss": sums[3] / n, "train_ade": sums[4] / n, "val_ade": metrics["ade"],
+                   "val_fde": metrics["fde"],
                    "val_ace": metrics["ace"], "val_ace_nc": metrics["ace_nc"], "val_ace_dc": metrics["ace_dc"],
                    "val_ace_ic": metrics["ace_ic"], "scenes_per_s": len(chunks) * cfg.batch_size * world / epoch_s,
                    "epoch_s": epoch_s, "lr": cfg.lr}

@@ -1,0 +1,64 @@
+"""A learned estimator of every neighbour's present-removal effect, in the forecast's own pass.
+
+The paper's estimator forecasts agent i again with j's history deleted and measures how far the
+forecast moves. That answers a question the forecaster was never trained on (a scene in which j
+vanishes now), and a forecaster right on average barely moves: on fresh present-removal test sets it
+separates causal from non-causal neighbours with AUC 0.74 (docs/notebook/2026-12-15-dropout-free-
+ranking-probe.md). This head instead reads, for each pair (i, j), the encoder's final states of i and
+j and the pair's geometry over the observed steps, and is trained against the simulator's
+present-removal labels (train config ``effect_head_weight``). One pass then gives the whole (N, N)
+matrix, as cheap as the forecasts.
+
+It reads the pairs' geometry directly, not through social attention's radius, so a neighbour beyond
+the first layer's radius can still get an effect.
+"""
+from __future__ import annotations
+
+from typing import cast
+
+import torch
+from torch import nn
+
+from ..constants import FRAME_DT, PRED_FRAMES
+
+# Geometry in units that keep the inputs near 1: metres / 5, metres per second / 2.
+_SCALE = torch.tensor([0.2, 0.2, 0.2, 0.5, 0.5, 1.0, 1.0])
+_HORIZON = PRED_FRAMES * FRAME_DT
+
+
+def closest_approach(offset: torch.Tensor, dvel: torch.Tensor) -> torch.Tensor:
+    """(..., 2): time (s, within the forecast horizon) and distance (m) of closest approach of j to i at
+    constant velocity, from j's offset and relative velocity (..., 2)."""
+    t = -(offset * dvel).sum(-1) / (dvel * dvel).sum(-1).clamp(min=1e-6)
+    t = t.clamp(0.0, _HORIZON)
+    d = (offset + dvel * t[..., None]).norm(dim=-1)
+    return torch.stack([t / _HORIZON, d * 0.2], -1)
+
+
+class EffectHead(nn.Module):
+    def __init__(self, d_model: int, steps: int, width: int):
+        super().__init__()
+        self.norm = nn.LayerNorm(d_model)
+        inputs = 2 * d_model + steps * 8 + 7 + 2
+        self.net = nn.Sequential(nn.Linear(inputs, width), nn.GELU(), nn.Linear(width, width), nn.GELU(),
+                                 nn.Linear(width, 1))
+
+    def forward(self, state: torch.Tensor, pairs: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+        """Effects (B, N, N) [i, j] >= 0 in metres.
+
+        state (B, N, d): each agent's encoder state at its last step; pairs (B, N, T, N, 7) [i, t, j],
+        j relative to i in i's frame (autobots.pair_features); valid (B, N, T)."""
+        B, N, T, _, _ = pairs.shape
+        both = (valid[:, :, :, None] & valid.transpose(1, 2)[:, None]).to(pairs.dtype)   # (B, N, T, N) [i, t, j]
+        geo = pairs * _SCALE.to(pairs) * both[..., None]
+        steps = torch.cat([geo, both[..., None]], -1).permute(0, 1, 3, 2, 4).reshape(B, N, N, T * 8)
+        seen_by_j = geo[:, :, -1].transpose(1, 2)             # (B, N, N, 7): i relative to j, in j's frame
+        approach = closest_approach(pairs[:, :, -1, :, 0:2], pairs[:, :, -1, :, 3:5]) * both[:, :, -1, :, None]
+        s = self.norm(state)
+        # The first layer on [state_i, state_j, pair features], with the agents' parts computed once per
+        # agent instead of once per pair (the same sums).
+        first = cast(nn.Linear, self.net[0])
+        w, d = first.weight, s.shape[-1]
+        x = nn.functional.linear(torch.cat([steps, seen_by_j, approach], -1), w[:, 2 * d:], first.bias)
+        x = x + (s @ w[:, :d].T)[:, :, None] + (s @ w[:, d:2 * d].T)[:, None]
+        return nn.functional.softplus(self.net[1:](x)[..., 0])

@@ -1,0 +1,145 @@
+"""The learned effect head: one pass for every pair, the estimator switch, and training it."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from causal_predict_ros import Predictor
+from causal_predict_ros.errors import ConfigError
+from causal_predict_ros.model import checkpoint
+from causal_predict_ros.model.autobots import Forecaster, ModelConfig
+from causal_predict_ros.model.removal import removal_effects
+from causal_predict_ros.sim.dataset import generate
+from causal_predict_ros.train import config as train_config
+from helpers import run_cli
+
+TINY = {"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16], "social_radius": [3.0, 1.5],
+        "decoder_layers": 1}
+
+
+def _model(effect_head: int = 32) -> Forecaster:
+    torch.manual_seed(0)
+    model = Forecaster(ModelConfig.from_dict({**TINY, "effect_head": effect_head}))
+    with torch.no_grad():               # untrained weights are tiny: let the agents matter
+        for p in model.parameters():
+            p.mul_(3.0)
+    return model.eval()
+
+
+def _scene(n=6, seed=0):
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(-4, 4, (n, 1, 2))
+    return start + rng.normal(0, 0.4, (n, 1, 2)) * np.arange(8)[None, :, None]
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data")
+    generate("open_area", 24, 4, root / "train", shard_size=12, removal="present", progress=False)
+    generate("open_area", 8, 5, root / "val", shard_size=8, removal="present", progress=False)
+    generate("open_area", 8, 6, root / "start", shard_size=8, progress=False)
+    return root
+
+
+def test_the_head_estimates_every_pair_in_the_forecast_pass():
+    model = _model()
+    p = Predictor(model)
+    assert p.estimator == "head"                          # "model": the head where the model has one
+    h = _scene(6)
+    h[2, :5] = np.nan                                     # a late track
+    h[4] = np.nan                                         # never observed
+    h[5, -1] = np.nan                                     # lost at the last step: no forecast
+    out = p.predict(h)
+    assert out.effects.shape == (6, 6)
+    assert np.isnan(np.diag(out.effects)).all() and np.isnan(out.effects[5]).all()
+    assert (out.effects[[0, 1, 2, 3], 4] == 0).all()      # nothing to remove: no effect
+    rest = np.isfinite(out.effects)
+    assert (out.effects[rest] >= 0).all() and len(np.unique(out.effects[rest])) > 10
+    # The same forecasts as a pass without effects, and the rows effect_rows gives for a batch.
+    np.testing.assert_allclose(out.forecasts, p.predict(h, effects=False).forecasts, atol=1e-6, equal_nan=True)
+    rows = p.effect_rows(np.stack([h, _scene(6, 1)]), 0)
+    np.testing.assert_allclose(rows[0], out.effects[0], atol=1e-6, equal_nan=True)
+    assert np.isnan(rows[1, 0]) and np.isfinite(rows[1, 1:]).all()
+
+
+def test_the_head_sees_neighbours_beyond_the_social_radius():
+    p = Predictor(_model())
+    h = np.stack([np.c_[np.zeros(8), np.arange(8) * 0.5], np.c_[np.full(8, 6.0), np.arange(8) * 0.5]])
+    far = p.predict(h).effects[0, 1]
+    h[1, :, 0] = 7.0                                      # farther still, beyond every radius (3, 1.5)
+    assert p.predict(h).effects[0, 1] != far
+    removal = Predictor(p.model, estimator="removal").predict(h).effects[0, 1]
+    assert removal == 0.0                                 # removing an unlinked agent changes nothing
+
+
+def test_the_removal_estimator_stays_the_papers_on_a_model_with_a_head():
+    model = _model()
+    h = _scene(7)
+    out = Predictor(model, estimator="removal").predict(h)
+    hist, valid, _ = Predictor._tensors(h[None])
+    with torch.no_grad():
+        _, expected = removal_effects(model, hist, valid)
+    expected = expected.double().numpy()
+    np.fill_diagonal(expected, np.nan)
+    np.testing.assert_array_equal(out.effects, expected)
+    for j in (1, 4):                                       # and equal to deleting the agent's history
+        rest = [k for k in range(7) if k != j]
+        alone = Predictor(model).predict(h[rest], effects=False).forecasts
+        gap = np.linalg.norm(out.forecasts[rest] - alone, axis=-1).mean(-1)
+        np.testing.assert_allclose(out.effects[rest, j], gap, atol=1e-4)
+
+
+def test_estimator_choices_and_their_errors(tmp_path):
+    assert Predictor(_model(0)).estimator == "removal"
+    with pytest.raises(ValueError, match="needs a model with an effect head"):
+        Predictor(_model(0), estimator="head")
+    with pytest.raises(ValueError, match="must be one of"):
+        Predictor(_model(), estimator="oracle")
+    with pytest.raises(ValueError, match="head estimator"):
+        Predictor(_model(), estimator="removal").effect_rows(_scene()[None], 0)
+    path = tmp_path / "m.pt"
+    checkpoint.save(path, _model(0))
+    assert Predictor.load(path).estimator == "removal"        # a file without the key: no head
+
+
+def _train(tmp_path, data, out, **settings):
+    cfg = {"method": "baseline", "train_data": str(data / "train"), "val_data": str(data / "val"), "epochs": 1,
+           "batch_size": 8, "val_scenes": 8, "model": {**TINY, "effect_head": 32}, **settings}
+    path = tmp_path / f"{out}.json"
+    path.write_text(json.dumps(cfg))
+    return run_cli("train", "--config", path, "--out", tmp_path / out, "--quiet")
+
+
+def test_training_the_head_from_a_model_without_one(tmp_path, data):
+    plain = tmp_path / "plain.pt"
+    checkpoint.save(plain, _model(0))
+    # A learning rate too small to move anything: the forecaster's weights arrive unchanged.
+    r = _train(tmp_path, data, "still", init=str(plain), lr=1e-12, effect_head_weight=100.0)
+    assert r.returncode == 0, r.stderr[-2000:]
+    before, after = _model(0).state_dict(), checkpoint.load(tmp_path / "still" / "last.pt")[0].state_dict()
+    assert {k for k in after if k not in before} and all(k.startswith("effect_head.") for k in after
+                                                         if k not in before)
+    for k, v in before.items():
+        torch.testing.assert_close(after[k], v, atol=1e-6, rtol=0)
+    # Trained for real, the head's loss falls (three epochs, the same data).
+    r = _train(tmp_path, data, "learns", init=str(plain), lr=3e-3, epochs=3, effect_head_weight=100.0,
+               effect_head_log_weight=0.1, select_on="ace")
+    assert r.returncode == 0, r.stderr[-2000:]
+    losses = [float(row.split(",")[4]) for row in (tmp_path / "learns" / "metrics.csv").read_text().split()[1:]]
+    assert losses[-1] < losses[0]
+    r = run_cli("eval", "--model", tmp_path / "learns" / "best.pt", "--data", data / "val", "--json",
+                tmp_path / "eval.json", "--threads", "1")
+    assert r.returncode == 0, r.stderr[-2000:]
+    result = json.loads((tmp_path / "eval.json").read_text())
+    assert result["estimator"] == "head" and result["ace"] is not None and result["auc"] is not None
+    r = run_cli("eval", "--model", plain, "--data", data / "val", "--estimator", "head", "--json",
+                tmp_path / "no.json")
+    assert r.returncode == 2 and "effect head" in r.stderr and not (tmp_path / "no.json").exists()
+
+
+def test_head_training_needs_a_head_and_present_labels(tmp_path, data):
+    with pytest.raises(ConfigError, match="needs a model with an effect head"):
+        train_config.from_dict({"effect_head_weight": 1.0})
+    r = _train(tmp_path, data, "start", train_data=str(data / "start"), effect_head_weight=1.0)
+    assert r.returncode == 2 and "present-removal labels" in r.stderr

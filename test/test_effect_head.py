@@ -143,3 +143,29 @@ def test_head_training_needs_a_head_and_present_labels(tmp_path, data):
         train_config.from_dict({"effect_head_weight": 1.0})
     r = _train(tmp_path, data, "start", train_data=str(data / "start"), effect_head_weight=1.0)
     assert r.returncode == 2 and "present-removal labels" in r.stderr
+
+
+def test_the_rollout_prior_sees_a_head_on_encounter_and_not_walkers_apart():
+    from causal_predict_ros.sim.prior import prior_effects
+    t = np.arange(8)[:, None] * 0.4
+    towards = np.stack([np.c_[-3 + t[:, 0] * 1.0, np.zeros(8)], np.c_[3 - t[:, 0] * 1.0, np.full(8, 0.1)]])
+    apart = np.stack([np.c_[-3 - t[:, 0] * 1.0, np.zeros(8)], np.c_[3 + t[:, 0] * 1.0, np.full(8, 0.1)]])
+    lost = towards.copy()
+    lost[1, -1] = np.nan                                  # no last observation: not in the rollout
+    prior = prior_effects(np.stack([towards, apart, lost]))
+    prior = prior[..., 0]
+    assert prior.shape == (3, 2, 2) and prior.dtype == np.float32
+    assert (prior[0][~np.eye(2, dtype=bool)] > 0.1).all()
+    assert (prior[1] < 0.02).all() and (prior[2] == 0).all() and (np.diagonal(prior, axis1=1, axis2=2) == 0).all()
+
+
+def test_a_head_with_the_prior_needs_it_and_the_predictor_supplies_it():
+    torch.manual_seed(0)
+    model = Forecaster(ModelConfig.from_dict({**TINY, "effect_head": 32, "effect_prior": 2})).eval()
+    h = _scene(5)
+    hist, valid, _ = Predictor._tensors(h[None])
+    with pytest.raises(ValueError, match="rollout prior"):
+        model(hist, valid, with_effects=True)
+    out = Predictor(model).predict(h)
+    assert np.isfinite(out.effects[~np.eye(5, dtype=bool)]).all()
+    np.testing.assert_allclose(Predictor(model).effect_rows(h[None], 2)[0], out.effects[2], atol=1e-6)

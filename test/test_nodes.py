@@ -196,6 +196,8 @@ def test_posearray_input_is_associated_and_the_robot_becomes_an_agent(probe):
     ("simulator_node", {"rate_hz": 500.0}, "rate_hz"),
     ("predictor_node", {"input": "laserscan"}, "input must be one of"),
     ("predictor_node", {"model": "/nonexistent/model.pt"}, "no such model file"),
+    ("predictor_node", {"effect_estimator": "oracle"}, "effect_estimator must be one of"),
+    ("predictor_node", {"model": "synthetic_baseline", "effect_estimator": "head"}, "needs a model with an effect"),
 ])
 def test_bad_parameters_are_one_line_errors(module, params, message):
     code, err = NodeProcess(module, ENV, **params).finish()
@@ -271,5 +273,45 @@ def test_the_effects_process_is_restarted_when_it_dies(probe):
         probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("effects_process_restarts") == "1",
                          "the restart in the diagnostics")
         assert len(_effects_children(pred.proc.pid)) == 1
+    finally:
+        assert pred.stop() == 0
+
+
+def test_an_effect_head_gives_effects_with_every_forecast_and_needs_no_effects_process(probe, tmp_path):
+    """With a model's effect head the forecast worker publishes each frame's effects right after its
+    forecasts: no effects process, and (at this easy rate) effects for every forecast frame."""
+    import torch
+
+    from causal_predict_ros.model import checkpoint
+    from causal_predict_ros.model.autobots import Forecaster, ModelConfig
+    torch.manual_seed(0)
+    model_file = tmp_path / "head.pt"
+    checkpoint.save(model_file, Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16),
+                                                       social_radius=(5.0, 2.0), effect_head=16, effect_prior=1)),
+                    {"method": "baseline"})
+    probe.listen("/crowd/forecasts", PointCloud2)
+    probe.listen("/crowd/causal_effects", PointCloud2)
+    probe.listen("/diagnostics", DiagnosticArray)
+    pred = NodeProcess("predictor_node", ENV, model=str(model_file))
+    pub = probe.node.create_publisher(PointCloud2, "/crowd/tracks", 10)
+    t = 9000.0
+    try:
+        probe.wait_for_subscriber(pub)
+
+        def frames_answered():
+            nonlocal t
+            t += 0.1
+            pub.publish(tracks_cloud(t, *_walkers(t)))
+            time.sleep(0.1)
+            return len(probe.messages("/crowd/causal_effects")) >= 10
+        probe.wait_until(frames_answered, "ten frames of effects")
+        assert _effects_children(pred.proc.pid) == []
+        effects = {to_sec(m.header.stamp) for m in probe.messages("/crowd/causal_effects")}
+        forecasts = {to_sec(m.header.stamp) for m in probe.messages("/crowd/forecasts")}
+        assert effects <= forecasts and len(forecasts - effects) <= 1        # the newest may be in flight
+        probe.wait_until(lambda: int((diagnostic(probe, "predictor_node") or {}).get("frames_with_effects", 0))
+                         >= 10, "the effects in the diagnostics")
+        diag = diagnostic(probe, "predictor_node")
+        assert int(diag["frames_predicted"]) - int(diag["frames_with_effects"]) <= 1
     finally:
         assert pred.stop() == 0

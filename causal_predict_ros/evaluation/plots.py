@@ -52,21 +52,32 @@ def effect_scatter(pairs: dict, path: Path, title: str = "") -> Path:
 
 
 def ace_by_quantile(results: dict, path: Path, title: str = "") -> Path:
-    """results: {method: [runs' ace_by_quantile lists]}: mean and spread over runs per quantile."""
+    """results: {method: [runs' ace_by_quantile lists]}, the first method the reference. Grouped bars
+    per quantile of the true effect, each method's mean over its runs with the runs' spread (min to
+    max): above the ACE itself, below each method's difference from the reference in millimetres, on
+    a scale of its own, so that differences much smaller than the ACE still show, and read as small."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for k, (method, runs) in enumerate(results.items()):
-        vals = np.array([[q["ace"] for q in run] for run in runs], dtype=float)
-        x = np.arange(vals.shape[1]) + (k - len(results) / 2) * 0.15
-        ax.errorbar(x, vals.mean(0), yerr=vals.std(0) if len(vals) > 1 else None, fmt="o-", capsize=3,
-                    label=method, ms=4)
-    edges = results[next(iter(results))][0]
-    ax.set_xticks(range(len(edges)))
-    ax.set_xticklabels([f"{q['effect_from']:.2f}-{q['effect_to']:.2f}" for q in edges], fontsize=7)
-    ax.set_xlabel("true effect quantile (m)")
-    ax.set_ylabel("ACE (m)")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    vals = {m: np.array([[q["ace"] for q in run] for run in runs], dtype=float) for m, runs in results.items()}
+    reference = next(iter(vals))
+    ref_mean = vals[reference].mean(0)
+    width = 0.8 / len(vals)
+    for k, (method, v) in enumerate(vals.items()):
+        x = np.arange(v.shape[1]) + (k - (len(vals) - 1) / 2) * width
+        for ax, y in ((top, v), (bottom, (v - ref_mean) * 1000)):
+            mean = y.mean(0)
+            spread = np.stack([mean - y.min(0), y.max(0) - mean]) if len(y) > 1 else None
+            ax.bar(x, mean, width * 0.9, yerr=spread, capsize=2, label=f"{method} ({len(y)})" if ax is top else None,
+                   color=f"C{k}")
+    edges = results[reference][0]
+    bottom.set_xticks(range(len(edges)))
+    bottom.set_xticklabels([f"{q['effect_from']:.2f}-{q['effect_to']:.2f}" for q in edges], fontsize=7)
+    bottom.axhline(0, color="k", lw=0.8)
+    bottom.set_xlabel("true effect quantile (m)")
+    top.set_ylabel("ACE (m)")
+    bottom.set_ylabel(f"ACE - {reference}'s (mm)", fontsize=8)
+    top.set_title(title + "\n(bars: mean over runs; whiskers: min to max)", fontsize=9)
+    top.legend(fontsize=7)
     fig.tight_layout()
     out = _save(fig, path)
     plt.close(fig)

@@ -46,8 +46,13 @@ class ModelConfig:
     # Width of the learned effect estimator (effect_head.py) that forward(with_effects=True) runs; 0: none
     # (the model's effects then come from removing each agent, removal.py).
     effect_head: int = 0
+    # The effect head also reads this many of the crowd model's rollout guesses (sim/prior.py); 0: none.
+    effect_prior: int = 0
 
     def __post_init__(self):
+        if self.effect_prior not in (0, 1, 2) or (self.effect_prior and not self.effect_head):
+            raise ConfigError(f"effect_prior must be 0, 1 or 2 rollout guesses, and needs an effect head; got "
+                              f"{self.effect_prior!r} with effect_head {self.effect_head!r}")
         if self.social_radius is not None and len(self.social_radius) != self.encoder_layers:
             raise ConfigError(f"social_radius needs one radius per encoder layer ({self.encoder_layers}), "
                               f"got {list(self.social_radius)}")
@@ -184,7 +189,7 @@ class Forecaster(nn.Module):
         self.head = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, 4))
         p1, p2 = cfg.projection
         self.projection = nn.Sequential(nn.Linear(OBS * d, p1), nn.ReLU(), nn.Linear(p1, p2))
-        self.effect_head = EffectHead(d, OBS, cfg.effect_head) if cfg.effect_head else None
+        self.effect_head = EffectHead(d, OBS, cfg.effect_head, cfg.effect_prior) if cfg.effect_head else None
 
     def inputs(self, hist, valid):
         """Everything the layers need that no counterfactual changes: embedded histories (B, N, T, d),
@@ -267,15 +272,15 @@ class Forecaster(nn.Module):
         out = self.head(q).view(B, V, N, PRED, 4)
         return out[..., :2], torch.nn.functional.softplus(out[..., 2:]) + 1e-3
 
-    def forward(self, hist, valid, keep=None, only: int | None = None, with_effects: bool = False):
+    def forward(self, hist, valid, keep=None, only: int | None = None, with_effects: bool = False, prior=None):
         """Forecasts in the world frame: dict(mu, scale (B, V, N, 12, 2), memory, origin, rot).
 
         ``only``: decode just that agent slot (N = 1 in the outputs), when only its forecast is needed.
         ``with_effects``: also the effect head's estimates, ``effects`` (B, N, N) [i, j] (one variant, every
-        agent: no ``keep`` or ``only``).
+        agent: no ``keep`` or ``only``), with ``prior`` (B, N, N) for a head that reads it (sim/prior.py).
         """
         memory, origin, rot, pad = self.encode(hist, valid, keep, only)
-        effects = self.pair_effects(hist, valid, memory, origin, rot) if with_effects else None
+        effects = self.pair_effects(hist, valid, memory, origin, rot, prior) if with_effects else None
         if only is not None:
             s = slice(only, only + 1)
             origin, rot, pad = origin[:, s], rot[:, s], pad[:, s]
@@ -284,7 +289,7 @@ class Forecaster(nn.Module):
         return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot,
                 "effects": effects}
 
-    def pair_effects(self, hist, valid, memory, origin, rot):
+    def pair_effects(self, hist, valid, memory, origin, rot, prior=None):
         """The effect head's (B, N, N) estimates from ``encode``'s outputs of one variant with every agent."""
         if self.effect_head is None:
             raise ConfigError("this model has no effect head (model config effect_head: 0)")
@@ -292,7 +297,7 @@ class Forecaster(nn.Module):
             raise ValueError("the effect head needs one variant with every agent encoded")
         hist = torch.where(valid[..., None], hist, torch.zeros_like(hist))
         pairs = pair_features(hist, valid, origin, rot).transpose(1, 2)      # (B, N, T, N, 7) [i, t, j]
-        return self.effect_head(memory[:, 0, :, -1], pairs, valid)
+        return self.effect_head(memory[:, 0, :, -1], pairs, valid, prior)
 
     def embedding(self, memory: torch.Tensor) -> torch.Tensor:
         """The regulariser's L2-normalised projection of encoded histories (..., T, d) -> (..., p)."""

@@ -35,19 +35,36 @@ def closest_approach(offset: torch.Tensor, dvel: torch.Tensor) -> torch.Tensor:
     return torch.stack([t / _HORIZON, d * 0.2], -1)
 
 
+CONTEXT = 32     # channels of the indirect-path update
+
+
 class EffectHead(nn.Module):
-    def __init__(self, d_model: int, steps: int, width: int):
+    """Pair features -> a hidden state per pair, one update over indirect paths, -> the effect.
+
+    The update lets pair (i, j) hear of every path j -> k -> i: the sum over third agents k of a
+    product of what pair (k, j) and pair (i, k) carry (a triangle update). Effects that pass through
+    someone else, indirect causal ones, are invisible to the pair's own features."""
+
+    def __init__(self, d_model: int, steps: int, width: int, prior: int = 0):
         super().__init__()
         self.norm = nn.LayerNorm(d_model)
-        inputs = 2 * d_model + steps * 8 + 7 + 2
+        self.prior = prior
+        inputs = 2 * d_model + steps * 8 + 7 + 2 + 2 * prior
         self.net = nn.Sequential(nn.Linear(inputs, width), nn.GELU(), nn.Linear(width, width), nn.GELU(),
                                  nn.Linear(width, 1))
+        self.to_path = nn.Linear(width, 2 * CONTEXT)
+        self.path_norm = nn.LayerNorm(CONTEXT)
+        self.from_path = nn.Linear(CONTEXT, width)
 
-    def forward(self, state: torch.Tensor, pairs: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    def forward(self, state: torch.Tensor, pairs: torch.Tensor, valid: torch.Tensor,
+                prior: torch.Tensor | None = None) -> torch.Tensor:
         """Effects (B, N, N) [i, j] >= 0 in metres.
 
         state (B, N, d): each agent's encoder state at its last step; pairs (B, N, T, N, 7) [i, t, j],
-        j relative to i in i's frame (autobots.pair_features); valid (B, N, T)."""
+        j relative to i in i's frame (autobots.pair_features); valid (B, N, T); prior (B, N, N, guesses):
+        the crowd model's rollout estimates (sim/prior.py), for a head built with ``prior`` guesses."""
+        if self.prior and prior is None:
+            raise ValueError("this effect head reads the rollout prior (sim/prior.py): pass prior")
         B, N, T, _, _ = pairs.shape
         both = (valid[:, :, :, None] & valid.transpose(1, 2)[:, None]).to(pairs.dtype)   # (B, N, T, N) [i, t, j]
         geo = pairs * _SCALE.to(pairs) * both[..., None]
@@ -59,6 +76,16 @@ class EffectHead(nn.Module):
         # agent instead of once per pair (the same sums).
         first = cast(nn.Linear, self.net[0])
         w, d = first.weight, s.shape[-1]
-        x = nn.functional.linear(torch.cat([steps, seen_by_j, approach], -1), w[:, 2 * d:], first.bias)
+        per_pair = [steps, seen_by_j, approach]
+        if self.prior:
+            assert prior is not None
+            per_pair += [torch.log(prior + 0.02), prior]
+        x = nn.functional.linear(torch.cat(per_pair, -1), w[:, 2 * d:], first.bias)
         x = x + (s @ w[:, :d].T)[:, :, None] + (s @ w[:, d:2 * d].T)[:, None]
-        return nn.functional.softplus(self.net[1:](x)[..., 0])
+        h = self.net[1](x)
+        seen = valid.any(-1)
+        pair = seen[:, :, None] & seen[:, None] & ~torch.eye(N, dtype=torch.bool, device=h.device)
+        into, out_of = (self.to_path(h) * pair[..., None].to(h)).chunk(2, -1)       # [i, k], [k, j]
+        paths = torch.einsum("bikc,bkjc->bijc", into, out_of) / seen.sum(-1).clamp(min=1)[:, None, None, None]
+        h = h + self.from_path(self.path_norm(paths))
+        return nn.functional.softplus(self.net[2:](h)[..., 0])

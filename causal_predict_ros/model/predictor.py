@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from ..constants import EFFECT_ESTIMATORS
+from ..sim.prior import prior_effects
 from . import allocator, checkpoint
 from .autobots import OBS, PRED, Forecaster
 from .removal import removal_effects
@@ -144,6 +145,11 @@ class Predictor:
         mu = self._forward(h)
         return np.where(valid[:, :, -1, None, None], mu, np.nan)
 
+    def _prior(self, h: np.ndarray) -> torch.Tensor | None:
+        """The crowd model's rollout estimate (B, N, N) for histories h (B, N, 8, 2), where the head reads it."""
+        guesses = self.model.cfg.effect_prior
+        return torch.from_numpy(prior_effects(h, guesses)) if guesses else None
+
     def effect_rows(self, histories, agent: int) -> np.ndarray:
         """The effect head's estimates of every agent's effect on ``agent``, for a batch of scenes:
         (B, N, 8, 2) -> (B, N); 0 for agents never observed, NaN for ``agent`` itself and where it has no
@@ -154,7 +160,8 @@ class Predictor:
         h = self.check_history(histories, batched=True)
         hist, valid, _ = self._tensors(h)
         with torch.inference_mode():
-            rows = self.model(hist, valid, with_effects=True)["effects"][:, agent].double().numpy()
+            rows = self.model(hist, valid, with_effects=True, prior=self._prior(h))["effects"][:, agent]
+        rows = rows.double().numpy()
         rows = np.where(valid.numpy().any(-1), rows, 0.0)
         rows[:, agent] = np.nan
         rows[~valid[:, agent, -1].numpy()] = np.nan
@@ -172,7 +179,7 @@ class Predictor:
         hist, valid, anchor = self._tensors(h[None])
         with torch.inference_mode():
             if self.estimator == "head":
-                out = self.model(hist, valid, with_effects=True)
+                out = self.model(hist, valid, with_effects=True, prior=self._prior(h[None]))
                 # An agent never observed has no history to remove: like the removal estimate, exactly 0.
                 mu, gap = out["mu"][0, 0], torch.where(valid[0].any(-1), out["effects"][0], 0.0)
             else:

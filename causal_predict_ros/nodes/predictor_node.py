@@ -9,9 +9,9 @@ never queues stale work):
 - with the removal estimator, the effects worker takes the newest forecast window once its previous
   removal pass is done, has the pass computed by a child process at a lower CPU priority
   (tracking/effects_process.py), and publishes every neighbour's effect and the causal-link markers.
-  Effects therefore come at the rate the CPU allows, never delaying the forecasts behind them. A
-  model's effect head instead gives the effects in the forecast pass itself, so the forecast worker
-  publishes both, for every frame (parameter ``effect_estimator``).
+  Effects therefore come at the rate the CPU allows, never delaying the forecasts behind them. With
+  a model's effect head (parameter ``effect_estimator``), the forecast worker itself computes the
+  effects right after publishing the forecasts, for every frame it forecasts.
 Malformed frames (bad layout, NaN or out-of-bound coordinates, duplicate ids, another frame_id, stamps
 going backwards) are rejected and counted; the node keeps serving the valid ones. Work per frame is
 bounded (``max_agents``, ``max_effect_agents``: tracking/online.py). Outputs carry the stamp of the
@@ -172,26 +172,22 @@ class PredictorNode(Node):
         while (job := self.to_forecast.take()) is not None:
             window, header, arrival = job
             out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
-            with_effects = self.online.effects and self.online.one_pass
-            if not self.run_stage("forecast", lambda w=window, h=out_header, e=with_effects: self.publish(w, h, e)):
+            if not self.run_stage("forecast", lambda w=window, h=out_header: self.publish_forecasts(
+                    self.online.forecast(w), h)):
                 continue
             if self.closing.is_set():
                 return
             self.predicted += 1
             self.agents = len(window.ids)
             self.latency.append(time.perf_counter() - arrival)
-            if with_effects:
-                self.with_effects += 1
-                self.effects_latency.append(self.latency[-1])
+            if self.online.effects and self.online.one_pass:
+                # An effect head: the effects right after the forecasts, in this worker (no removal pass).
+                if self.run_stage("effects", lambda w=window, h=out_header: self.publish_effects(
+                        self.online.predict(w), h)):
+                    self.with_effects += 1
+                    self.effects_latency.append(time.perf_counter() - arrival)
             elif self.online.effects:
                 self.to_effects.put(job)
-
-    def publish(self, window, header: Header, with_effects: bool) -> None:
-        """Forecasts, and with ``with_effects`` the effects of the same pass (an effect head's)."""
-        result = self.online.predict(window) if with_effects else self.online.forecast(window)
-        self.publish_forecasts(result, header)
-        if with_effects:
-            self.publish_effects(result, header)
 
     def effects_work(self) -> None:
         while (job := self.to_effects.take()) is not None:

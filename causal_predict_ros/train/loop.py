@@ -24,6 +24,7 @@ from ..files import write_json
 from ..model import checkpoint
 from ..model.autobots import Forecaster, ModelConfig
 from ..model.predictor import Predictor
+from ..sim.prior import prior_effects
 from ..sim.scene_set import PresentRemoval, SceneSet, load_scenes
 from . import losses
 from .config import TrainConfig
@@ -115,7 +116,10 @@ class TrainingObjective(torch.nn.Module):
         past, valid = to_tensors(_hide(scenes.past[idx], hidden))
         future = torch.from_numpy(scenes.future[idx])
         target = torch.from_numpy(scenes.present[idx] & np.isfinite(scenes.future[idx]).all((-1, -2)))
-        out = model(past, valid, with_effects=cfg.effect_head_weight > 0)
+        prior = None
+        if cfg.effect_head_weight > 0 and cfg.model.effect_prior:     # from what the model sees: late starts hidden
+            prior = torch.from_numpy(prior_effects(_hide(scenes.past[idx], hidden), cfg.model.effect_prior))
+        out = model(past, valid, with_effects=cfg.effect_head_weight > 0, prior=prior)
         pred, stats = losses.prediction_loss(out, future, target, cfg.ade_fde_weight)
         reg = head = pred * 0.0
         if cfg.effect_head_weight > 0:
@@ -188,11 +192,11 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     if cfg.init:
         init_model, _ = checkpoint.load(Path(cfg.init))
         # A model without an effect head may start one that has it: the head then starts untrained.
-        head = init_model.cfg.effect_head
-        if replace(init_model.cfg, effect_head=cfg.model.effect_head) != cfg.model or \
-                head not in (0, cfg.model.effect_head):
+        headless = not init_model.cfg.effect_head
+        same = init_model.cfg == (replace(cfg.model, effect_head=0, effect_prior=0) if headless else cfg.model)
+        if not same:
             raise ConfigError(f"init checkpoint {cfg.init} has a different model config than this run")
-        model.load_state_dict(init_model.state_dict(), strict=head == cfg.model.effect_head)
+        model.load_state_dict(init_model.state_dict(), strict=not headless or not cfg.model.effect_head)
     if cfg.freeze_projection:
         model.projection.requires_grad_(False)
     optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,

@@ -23,3 +23,8 @@ EGO = 0                 # the agent slot that datasets are filtered for and that
 # "removal" forecasts again with each agent's history deleted (the paper's estimator), "head" asks the
 # model's learned effect head in the forecasts' own pass, "model" the head where the model has one.
 EFFECT_ESTIMATORS = ("model", "removal", "head")
+
+# The predictor node's and the demo's model: the one with a learned effect head. On fresh present-removal
+# test sets its effects separate causal from non-causal neighbours with AUC 0.94, where removing each
+# agent from the ranking model gave 0.72 (docs/results.md, "Causal effects online").
+DEFAULT_MODEL = "synthetic_effect_head"

@@ -1,16 +1,18 @@
 # A learned effect head (model/effect_head.py) trained with the forecaster: the prediction loss plus the
-# head's loss against every labelled pair's present-removal effect (losses.effect_head_loss). Starts from
-# the shipped default model (one decoder layer, ranking-fine-tuned on present removals); the head starts
-# untrained. Model selection on the validation set's ACE, which for this model is the head's.
+# head's loss against every labelled pair's present-removal effect (losses.effect_head_loss), the head
+# reading two rollout guesses of the crowd model (sim/prior.py). Starts from models/synthetic_ranking_present.pt
+# with a fresh head. models/synthetic_effect_head.pt is this for 3 epochs (run F of
+# docs/notebook/2026-12-15-effect-head.md), then one more epoch at lr 5e-5 from F's last.pt (run G).
+# Run with NUMBA_NUM_THREADS=1 beside another training: the prior's rollout is compiled numba code.
 method: baseline
 train_data: data/open_area_train_present
 val_data: data/open_area_val_present
 init: models/synthetic_ranking_present.pt
-epochs: 4
+epochs: 3
 batch_size: 16
 lr: 2.0e-4
-effect_head_weight: 200
-effect_head_log_weight: 0.0
+effect_head_weight: 400
+effect_head_log_weight: 0.1
 select_on: ace
 seed: 0
 threads: 1
@@ -19,3 +21,4 @@ model:
   social_radius: [5.0, 2.0]
   decoder_layers: 1
   effect_head: 128
+  effect_prior: 2

@@ -43,3 +43,19 @@ def test_a_dead_child_fails_one_call_and_the_next_starts_a_new_one():
         np.testing.assert_array_equal(got, want)
     finally:
         process.close()
+
+
+@pytest.mark.parametrize("estimator", ["head", "removal"])
+def test_the_child_runs_the_estimator_it_is_given(estimator):
+    """A model with an effect head, in the child with either estimator: the numbers of a Predictor with
+    that estimator, and the two differ (the node's `effect_estimator` reaches the child)."""
+    history = np.cumsum(np.random.default_rng(2).normal(0, 0.3, (6, 8, 2)), axis=1)
+    process = EffectsProcess(resolve_model("synthetic_effect_head"), threads=1, estimator=estimator)
+    try:
+        got = process.predict(history).effects
+    finally:
+        process.close(timeout=120.0)
+    want = Predictor.load("synthetic_effect_head", estimator=estimator).predict(history).effects
+    other = Predictor.load("synthetic_effect_head", estimator={"head": "removal", "removal": "head"}[estimator])
+    np.testing.assert_allclose(got, want, atol=1e-6)
+    assert not np.allclose(np.nan_to_num(got), np.nan_to_num(other.predict(history).effects), atol=1e-3)

@@ -277,9 +277,9 @@ def test_the_effects_process_is_restarted_when_it_dies(probe):
         assert pred.stop() == 0
 
 
-def test_an_effect_head_gives_effects_with_every_forecast_and_needs_no_effects_process(probe, tmp_path):
-    """With a model's effect head the forecast worker publishes each frame's effects right after its
-    forecasts: no effects process, and (at this easy rate) effects for every forecast frame."""
+def test_an_effect_head_runs_in_the_effects_process(probe, tmp_path):
+    """A model's effect head (with its rollout prior) runs in the effects process like the removal
+    pass: one child, and effects stamped like the forecast frames they belong to."""
     import torch
 
     from causal_predict_ros.model import checkpoint
@@ -289,9 +289,10 @@ def test_an_effect_head_gives_effects_with_every_forecast_and_needs_no_effects_p
     checkpoint.save(model_file, Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16),
                                                        social_radius=(5.0, 2.0), effect_head=16, effect_prior=1)),
                     {"method": "baseline"})
-    probe.listen("/crowd/forecasts", PointCloud2)
-    probe.listen("/crowd/causal_effects", PointCloud2)
-    probe.listen("/diagnostics", DiagnosticArray)
+    for topic, kind in (("/crowd/forecasts", PointCloud2), ("/crowd/causal_effects", PointCloud2),
+                        ("/diagnostics", DiagnosticArray)):
+        probe.listen(topic, kind)
+        probe.clear(topic)                          # earlier tests' nodes published there too
     pred = NodeProcess("predictor_node", ENV, model=str(model_file))
     pub = probe.node.create_publisher(PointCloud2, "/crowd/tracks", 10)
     t = 9000.0
@@ -303,15 +304,13 @@ def test_an_effect_head_gives_effects_with_every_forecast_and_needs_no_effects_p
             t += 0.1
             pub.publish(tracks_cloud(t, *_walkers(t)))
             time.sleep(0.1)
-            return len(probe.messages("/crowd/causal_effects")) >= 10
+            return sum(to_sec(m.header.stamp) > 9000.0 for m in probe.messages("/crowd/causal_effects")) >= 10
         probe.wait_until(frames_answered, "ten frames of effects")
-        assert _effects_children(pred.proc.pid) == []
+        assert len(_effects_children(pred.proc.pid)) == 1
         effects = {to_sec(m.header.stamp) for m in probe.messages("/crowd/causal_effects")}
         forecasts = {to_sec(m.header.stamp) for m in probe.messages("/crowd/forecasts")}
-        assert effects <= forecasts and len(forecasts - effects) <= 1        # the newest may be in flight
+        assert effects <= forecasts                       # each one the effects of a forecast frame
         probe.wait_until(lambda: int((diagnostic(probe, "predictor_node") or {}).get("frames_with_effects", 0))
                          >= 10, "the effects in the diagnostics")
-        diag = diagnostic(probe, "predictor_node")
-        assert int(diag["frames_predicted"]) - int(diag["frames_with_effects"]) <= 1
     finally:
         assert pred.stop() == 0

@@ -1,8 +1,9 @@
 """Copy a run's best model into models/ with a model card (data, command, metrics).
 
-    .venv/bin/python tools/ship_model.py runs/ranking models/synthetic_ranking
+    .venv/bin/python tools/ship_model.py runs/ranking models/synthetic_ranking [--targets docs/results/F.json]
 
-The card's metrics are read from the run's evaluations in docs/results/ (tools/results.py).
+The card's metrics are read from the run's evaluations in docs/results/ (tools/results.py); with
+``--targets``, also the effect estimators' scorecard of tools/effect_targets.py for this model.
 """
 from __future__ import annotations
 
@@ -15,18 +16,55 @@ from causal_predict_ros.model import checkpoint
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
-def main(run: Path, target: Path) -> None:
+def estimator_lines(model, targets: Path | None, shipped_as: str) -> tuple[str, str, dict]:
+    """The card's lines on how the model estimates effects, its scorecard table, and that scorecard."""
+    if model.cfg.effect_head:
+        prior = (f", reading {model.cfg.effect_prior} rollout guess{'es' if model.cfg.effect_prior > 1 else ''} of "
+                 f"the crowd model (`sim/prior.py`)" if model.cfg.effect_prior else "")
+        how = (f"- Effects: its learned effect head (width {model.cfg.effect_head}{prior}), trained against the "
+               f"simulator's present-removal labels; `Predictor.predict` and the predictor node use it unless told "
+               f"otherwise. The paper's removal estimator stays available (`estimator=\"removal\"`, node parameter "
+               f"`effect_estimator: removal`). What each estimates: docs/interfaces.md, \"Effect estimators\".")
+    else:
+        how = ("- Effects: the paper's removal estimator (forecast with and without each agent's history; "
+               "docs/interfaces.md, \"Effect estimators\").")
+    if targets is None:
+        return how, "", {}
+    record = json.loads(targets.read_text())
+    rows, kept = [], {}
+    for spec, entry in record["models"].items():
+        if Path(spec.split(":")[0]).stem != shipped_as and spec.split(":")[0] != shipped_as:
+            continue
+        kept[entry["estimator"]] = entry
+        for test in ("open_area", "density"):
+            if entry.get(test):
+                m = entry[test]
+                rows.append(f"| {test} | {entry['estimator']} | {m['auc']:.3f} | {m['spearman']:.3f} | "
+                            f"{m['ace_nc']:.3f} | {m['dc_vs_zero']:.2f}x | {m['ic_vs_zero']:.2f}x |")
+    table = ("\nEffects on present-removal test sets (`tools/effect_targets.py`, " + f"`{targets}`: "
+             f"{record['open_area']}, {record['density']}; the ego's neighbours; ACE over the zero estimator's on the "
+             "same pairs):\n\n| test set | estimator | AUC | Spearman | ACE-NC | ACE-DC / zero's | ACE-IC / zero's |\n"
+             "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
+    return how, table, kept
+
+
+def main(run: Path, target: Path, targets: Path | None = None) -> None:
     model, meta = checkpoint.load(run / "best.pt")
     cfg = json.loads((run / "config.json").read_text())
     evals = {p.name.split("__", 1)[1][:-5]: json.loads(p.read_text())
              for p in sorted((DOCS / "results").glob(f"{run.name}__*.json"))}
     meta = dict(meta, shipped_from=str(run), test_metrics={k: {m: v.get(m) for m in
-                                                               ("ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic")}
+                                                               ("ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic",
+                                                                "auc", "spearman")}
                                                            for k, v in evals.items()})
+    how, effects_table, scorecard = estimator_lines(model, targets, target.stem)
+    meta["effect_estimator"] = "head" if model.cfg.effect_head else "removal"
+    if scorecard:
+        meta["effect_targets"] = scorecard
     checkpoint.save(target.with_suffix(".pt"), model, meta)
     rows = "\n".join(f"| {k} | {v['ade']:.3f} | {v['fde']:.3f} | " +
                      " | ".join("-" if v.get(m) is None else f"{v[m]:.3f}"
-                                for m in ("ace", "ace_nc", "ace_dc", "ace_ic"))
+                                for m in ("ace", "ace_nc", "ace_dc", "ace_ic", "auc", "spearman"))
                      + " |" for k, v in evals.items())
     params = sum(p.numel() for p in model.parameters())
     init = f"`{cfg['init']}`" if cfg.get('init') else 'scratch'
@@ -47,15 +85,16 @@ Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}, {
   (model chosen on validation {cfg['select_on'].upper()}: epoch {meta.get('epoch')}).
 - Initialised from: {init}.
 - Command: `{meta.get('command', 'causal-predict train --config ... --out ' + str(run))}`
+{how}
 - Config: see `config` in the checkpoint's metadata (`checkpoint.read(path)['metadata']`).
 
 Test metrics (ego of each scene; metres; `tools/results.py`, `causal-predict eval`; every test set:
 the same fixed random 500 of its 2000 scenes for every model; density and narrow street: forecasts only):
 
-| test set | ADE | FDE | ACE | ACE-NC | ACE-DC | ACE-IC |
-|---|---|---|---|---|---|---|
+| test set | ADE | FDE | ACE | ACE-NC | ACE-DC | ACE-IC | AUC | Spearman |
+|---|---|---|---|---|---|---|---|---|
 {rows}
-
+{effects_table}
 Limits: trained on simulated ORCA crowds only; it has not seen real pedestrians (ETH-UCY transfer
 models come later). Forecasts are deterministic (one mode).
 """
@@ -67,5 +106,6 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path, help="training run folder (its best.pt is shipped)")
     ap.add_argument("target", type=Path, help="models/<name> (without suffix): .pt and .md are written")
+    ap.add_argument("--targets", type=Path, help="tools/effect_targets.py's JSON naming the shipped model")
     args = ap.parse_args()
-    main(args.run, args.target)
+    main(args.run, args.target, args.targets)

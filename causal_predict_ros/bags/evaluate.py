@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import BagError, CausalPredictError, UsageError
+from ..errors import BagError, CausalPredictError
 from ..evaluation.latency import latency_percentiles
 from ..evaluation.online import OnlineScorer
 from ..files import write_json
@@ -32,10 +32,7 @@ def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = Tr
     from ..model.predictor import Predictor
     from ..tracking.online import OnlinePredictor
     allocator.no_primitive_cache()                      # removal passes of changing shapes: see allocator.py
-    try:
-        predictor = Predictor.load(model, threads=1, estimator=estimator)   # the node's default: one thread
-    except ValueError as e:                                                 # an estimator the model lacks
-        raise UsageError(str(e)) from None
+    predictor = Predictor.load(model, threads=1, estimator=estimator)   # the node's default: one thread
     with bagio.open_bag(bag) as reader:
         track = formats.track_connection(reader.connections, topic)
         if track is None or track.msgtype not in formats.READERS:

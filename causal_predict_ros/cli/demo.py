@@ -15,6 +15,7 @@ import threading
 import time
 from pathlib import Path
 
+from ..constants import DEFAULT_MODEL
 from ..dds import loopback_env, node_command
 from ..errors import DemoError, UsageError
 from ..files import write_json
@@ -30,7 +31,7 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
     p.add_argument("--scenario", default="open_area", choices=SCENARIOS)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--model", default="synthetic_ranking_present", help="model file or shipped model name")
+    p.add_argument("--model", default=DEFAULT_MODEL, help="model file or shipped model name")
     p.add_argument("--rate-hz", type=float, default=10.0, help="track rate of the simulator (default 10)")
     p.add_argument("--status-every", type=float, default=5.0, help="seconds between status lines")
     p.add_argument("--no-effects", action="store_true", help="forecasts only (no causal effects)")

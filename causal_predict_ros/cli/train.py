@@ -68,10 +68,7 @@ def cmd_eval(args) -> int:
         raise UsageError("--max-scenes must be positive")
     if args.threads < 1:
         raise UsageError("--threads must be positive")
-    try:
-        predictor = Predictor.load(args.model, threads=args.threads, estimator=args.estimator)
-    except ValueError as e:                     # an estimator the model lacks
-        raise UsageError(str(e)) from None
+    predictor = Predictor.load(args.model, threads=args.threads, estimator=args.estimator)
     scenes = load_scenes(args.data)
     metrics = evaluate(predictor, scenes, max_scenes=args.max_scenes)
     pairs = metrics.pop("_pairs", None)

@@ -50,6 +50,8 @@ class ModelConfig:
     effect_prior: int = 0
 
     def __post_init__(self):
+        if isinstance(self.effect_head, bool) or not isinstance(self.effect_head, int) or self.effect_head < 0:
+            raise ConfigError(f"effect_head must be a width of at least 0 (0: none), not {self.effect_head!r}")
         if self.effect_prior not in (0, 1, 2) or (self.effect_prior and not self.effect_head):
             raise ConfigError(f"effect_prior must be 0, 1 or 2 rollout guesses, and needs an effect head; got "
                               f"{self.effect_prior!r} with effect_head {self.effect_head!r}")

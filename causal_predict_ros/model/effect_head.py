@@ -1,13 +1,13 @@
-"""A learned estimator of every neighbour's present-removal effect, in the forecast's own pass.
+"""A learned estimator of every neighbour's present-removal effect: one pass for the whole matrix.
 
 The paper's estimator forecasts agent i again with j's history deleted and measures how far the
 forecast moves. That answers a question the forecaster was never trained on (a scene in which j
 vanishes now), and a forecaster right on average barely moves: on fresh present-removal test sets it
-separates causal from non-causal neighbours with AUC 0.74 (docs/notebook/2026-12-15-dropout-free-
-ranking-probe.md). This head instead reads, for each pair (i, j), the encoder's final states of i and
-j and the pair's geometry over the observed steps, and is trained against the simulator's
-present-removal labels (train config ``effect_head_weight``). One pass then gives the whole (N, N)
-matrix, as cheap as the forecasts.
+separates causal from non-causal neighbours with AUC 0.72-0.74. This head instead reads, for each
+pair (i, j), the encoder's final states of i and j, the pair's geometry over the observed steps, paths
+through third agents and, optionally, the crowd model's own rollout guess (sim/prior.py), and is
+trained against the simulator's present-removal labels (train config ``effect_head_weight``): AUC
+0.94 on the same sets (docs/results.md, "Causal effects online: the effect head").
 
 It reads the pairs' geometry directly, not through social attention's radius, so a neighbour beyond
 the first layer's radius can still get an effect.

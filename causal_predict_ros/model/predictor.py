@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from ..constants import EFFECT_ESTIMATORS
+from ..errors import ConfigError
 from ..sim.prior import prior_effects
 from . import allocator, checkpoint
 from .autobots import OBS, PRED, Forecaster
@@ -52,7 +53,7 @@ def shipped_model_dirs() -> list[Path]:
 @dataclass
 class Prediction:
     forecasts: np.ndarray          # (N, 12, 2) world frame; NaN for agents without a last observation
-    effects: np.ndarray | None     # (N, N): effects[i, j] of removing j on i's forecast, metres; NaN diagonal
+    effects: np.ndarray | None     # (N, N): effects[i, j] of j on i, metres (Predictor.estimator); NaN diagonal
 
 
 def resolve_model(name_or_path) -> Path:
@@ -72,13 +73,14 @@ ESTIMATORS = EFFECT_ESTIMATORS      # constants.py says what each one is
 
 
 def choose_estimator(model: Forecaster, estimator: str = "model") -> str:
-    """The estimator ``estimator`` names for ``model``: "removal" or "head"; ValueError if it cannot."""
+    """The estimator ``estimator`` names for ``model``: "removal" or "head"; ConfigError (a ValueError)
+    if it cannot."""
     if estimator not in ESTIMATORS:
-        raise ValueError(f"effect estimator must be one of {', '.join(ESTIMATORS)}, not {estimator!r}")
+        raise ConfigError(f"effect estimator must be one of {', '.join(ESTIMATORS)}, not {estimator!r}")
     if estimator == "model":
         return "head" if model.effect_head is not None else "removal"
     if estimator == "head" and model.effect_head is None:
-        raise ValueError("effect estimator 'head' needs a model with an effect head; this one has none")
+        raise ConfigError("effect estimator 'head' needs a model with an effect head; this one has none")
     return estimator
 
 
@@ -93,7 +95,7 @@ class Predictor:
         """Load a checkpoint (raises ModelLoadError). ``threads`` sets torch's intra-op thread count;
         ``retain_memory`` has this process keep freed memory for the next call (allocator.py: the
         removal pass runs faster without page faults, at its peak resident size); ``estimator``: how
-        ``predict`` estimates effects (ESTIMATORS; ValueError for one the model cannot run)."""
+        ``predict`` estimates effects (ESTIMATORS; ConfigError for one the model cannot run)."""
         if threads is not None:
             torch.set_num_threads(int(threads))
         if retain_memory:

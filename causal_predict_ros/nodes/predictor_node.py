@@ -6,12 +6,11 @@ pending window. Two worker threads follow, each taking only the newest window wa
 never queues stale work):
 - the forecast worker runs one forward pass and publishes forecasts and their markers at once, which
   is what a planner is waiting for;
-- with the removal estimator, the effects worker takes the newest forecast window once its previous
-  removal pass is done, has the pass computed by a child process at a lower CPU priority
-  (tracking/effects_process.py), and publishes every neighbour's effect and the causal-link markers.
-  Effects therefore come at the rate the CPU allows, never delaying the forecasts behind them. With
-  a model's effect head (parameter ``effect_estimator``), the forecast worker itself computes the
-  effects right after publishing the forecasts, for every frame it forecasts.
+- the effects worker takes the newest forecast window once its previous effects pass is done (the
+  model's effect head, or the removal pass: parameter ``effect_estimator``), has the pass computed by
+  a child process at a lower CPU priority (tracking/effects_process.py), and publishes every
+  neighbour's effect and the causal-link markers. Effects therefore come at the rate the CPU allows
+  (every frame for small crowds), never delaying the forecasts behind them.
 Malformed frames (bad layout, NaN or out-of-bound coordinates, duplicate ids, another frame_id, stamps
 going backwards) are rejected and counted; the node keeps serving the valid ones. Work per frame is
 bounded (``max_agents``, ``max_effect_agents``: tracking/online.py). Outputs carry the stamp of the
@@ -41,8 +40,9 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from .. import constants
 from ..constants import CAUSAL_MIN, EFFECT_ESTIMATORS
-from ..errors import CausalPredictError, FrameError, ParameterError
+from ..errors import CausalPredictError, ConfigError, FrameError, ParameterError
 from ..evaluation.latency import latency_percentiles
 from ..io import crowd as tables
 from ..io import table
@@ -55,9 +55,7 @@ from .newest import Newest
 
 INPUTS = ("pointcloud2", "markerarray", "posearray")
 ODOM_MAX_AGE = 0.5   # s: older robot odometry is not merged into a frame
-# Ranking trained on `present` counterfactuals: the online question; it beat start-trained ranking on
-# present test labels in all three seeds (docs/results.md).
-DEFAULT_MODEL = "synthetic_ranking_present"
+DEFAULT_MODEL = constants.DEFAULT_MODEL
 
 
 class PredictorNode(Node):
@@ -78,7 +76,7 @@ class PredictorNode(Node):
             max_agents=common.declare(self, "max_agents", Limits.max_agents, "a tracks frame with more agents keeps "
                                       "the nearest ones: to the robot when there is one, else to the frame's median "
                                       "position", low=1, high=100000),
-            max_effect_agents=common.declare(self, "max_effect_agents", Limits.max_effect_agents, "the removal pass "
+            max_effect_agents=common.declare(self, "max_effect_agents", Limits.max_effect_agents, "the effects pass "
                                              "runs on at most this many agents, nearest the same centre; the others "
                                              "get forecasts without effects", low=2, high=10000),
             max_coordinate=common.declare(self, "max_coordinate", MAX_COORDINATE, "a frame with |x| or |y| above "
@@ -89,13 +87,14 @@ class PredictorNode(Node):
                                    choices=EFFECT_ESTIMATORS)
         try:
             predictor = Predictor.load(model, threads=threads, estimator=estimator)
-        except ValueError as e:                 # an estimator the model cannot run
+        except ConfigError as e:                # an estimator the model cannot run (not a bad model file)
             raise ParameterError(f"parameter effect_estimator: {e}") from None
-        # The removal pass is best-effort, in a process of its own (tracking/effects_process.py): the
-        # forecasts, callbacks and DDS keep their latency however long it takes. An effect head needs
-        # none: its effects come with the forecasts, from the same pass.
-        removal = effects and predictor.estimator == "removal"
-        self.effects_process = EffectsProcess(resolve_model(model), threads) if removal else None
+        # Effects are best-effort, in a process of their own (tracking/effects_process.py), for either
+        # estimator: the forecasts, callbacks and DDS keep their latency however long a pass takes. (An
+        # effect head's pass in the forecast worker, right after the forecasts, doubled their p95 latency
+        # in the demo: 22 -> 44 ms, docs/notebook/2026-12-15-effect-head.md.)
+        self.effects_process = EffectsProcess(resolve_model(model), threads, estimator=predictor.estimator) \
+            if effects else None
         history = TrackHistory(max_gap=max_gap, forget_after=forget, max_coordinate=limits.max_coordinate,
                                max_tracks=limits.max_tracks)
         self.online = OnlinePredictor(predictor, effects, history, effects_predictor=self.effects_process,
@@ -122,7 +121,7 @@ class PredictorNode(Node):
         self.agents = 0
         self.last_rejection = ""
         self.workers = [threading.Thread(target=self.forecast_work, name="forecasts", daemon=True)]
-        if removal:
+        if effects:
             self.workers.append(threading.Thread(target=self.effects_work, name="effects", daemon=True))
         for worker in self.workers:
             worker.start()
@@ -180,13 +179,7 @@ class PredictorNode(Node):
             self.predicted += 1
             self.agents = len(window.ids)
             self.latency.append(time.perf_counter() - arrival)
-            if self.online.effects and self.online.one_pass:
-                # An effect head: the effects right after the forecasts, in this worker (no removal pass).
-                if self.run_stage("effects", lambda w=window, h=out_header: self.publish_effects(
-                        self.online.predict(w), h)):
-                    self.with_effects += 1
-                    self.effects_latency.append(time.perf_counter() - arrival)
-            elif self.online.effects:
+            if self.online.effects:
                 self.to_effects.put(job)
 
     def effects_work(self) -> None:

@@ -35,7 +35,7 @@ def prior_effects(history: np.ndarray, guesses: int = 1) -> np.ndarray:
     last observation."""
     h = np.asarray(history, np.float64)
     B, N = h.shape[:2]
-    valid = np.isfinite(h).all(-1)                                   # (B, N, T)
+    valid = np.all(np.isfinite(h), axis=-1)                          # (B, N, T)
     present = valid[:, :, -1]
     if not present.any():
         return np.zeros((B, N, N, guesses), np.float32)

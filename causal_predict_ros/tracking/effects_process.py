@@ -1,4 +1,4 @@
-"""The removal pass (every neighbour's effect) in a process of its own, at a lower CPU priority.
+"""The effects pass (every neighbour's effect) in a process of its own, at a lower CPU priority.
 
 In a thread beside the forecasts it would share the interpreter lock with them, and a thread at a
 lower priority that holds the lock stalls every other thread of the node: a removal pass makes
@@ -17,14 +17,19 @@ from ..errors import CausalPredictError, EffectsProcessError
 from ..model.predictor import Prediction
 
 
-def _serve(model: str, threads: int, niceness: int, conn) -> None:
+def _serve(model: str, threads: int, niceness: int, estimator: str, conn) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C reaches the whole group: the parent decides
     os.nice(niceness)
+    import numba
+
     from ..model import allocator
     from ..model.predictor import Predictor
     allocator.no_primitive_cache()                     # the removal pass's shapes change every call
+    # An effect head's rollout prior (numba) on as many threads as torch gets: its default, every core,
+    # took the node's forecast p95 from 49 to 82 ms in the 37-agent demo (docs/results.md, "The live demo").
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
     try:
-        predictor = Predictor.load(model, threads=threads)
+        predictor = Predictor.load(model, threads=threads, estimator=estimator)
     except CausalPredictError as e:                    # reported to the parent, which raises it
         conn.send(f"{type(e).__name__}: {e}")
         return
@@ -50,9 +55,10 @@ class EffectsProcess:
     A child found dead (killed, out of memory) is started anew before the next pass (``restarts``
     counts them); a pass that it dies in raises EffectsProcessError."""
 
-    def __init__(self, model, threads: int = 1, niceness: int = 19):
-        """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves."""
-        self._args = (str(model), threads, niceness)
+    def __init__(self, model, threads: int = 1, niceness: int = 19, estimator: str = "model"):
+        """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves;
+        ``estimator``: the Predictor's (model/predictor.py)."""
+        self._args = (str(model), threads, niceness, estimator)
         self.restarts = 0
         self._stopped = False
         self._lock = threading.Lock()       # stop() against a restart in predict()

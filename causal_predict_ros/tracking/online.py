@@ -8,9 +8,9 @@ filtered neighbour set during the observed history, indirect otherwise).
 
 Work per frame is bounded whatever arrives (:class:`Limits`): a frame with more than ``max_agents``
 agents keeps the ones nearest its centre (the robot when there is one, otherwise the median of the
-frame's positions, which a few far-off outliers cannot move), and the removal pass, whose cost grows
-with the square of the crowd, runs on at most ``max_effect_agents`` of them, nearest the same centre
-(an effect head, as cheap as the forecasts, estimates every pair).
+frame's positions, which a few far-off outliers cannot move), and the effects pass, whose cost grows
+with the square of the crowd (the removal pass; an effect head's rollout prior too), runs on at most
+``max_effect_agents`` of them, nearest the same centre.
 """
 from __future__ import annotations
 
@@ -79,12 +79,8 @@ class OnlinePredictor:
     def __init__(self, predictor, effects: bool = True, history: TrackHistory | None = None,
                  effects_predictor=None, limits: Limits = Limits()):
         """``effects_predictor``: what computes the effects (default: ``predictor``; the node passes an
-        EffectsProcess for the removal estimator), anything with ``predict(history, effects=True)``.
-
-        A predictor whose estimator is its model's effect head gives every effect in the forecasts' own
-        pass (``one_pass``): then no other predictor is needed, and no agent is left without effects."""
+        EffectsProcess), anything with ``predict(history, effects=True)``."""
         self.predictor, self.effects, self.limits = predictor, effects, limits
-        self.one_pass = effects_predictor is None and getattr(predictor, "estimator", None) == "head"
         self.effects_predictor = effects_predictor or predictor
         self.associator = Associator(max_tracks=limits.max_tracks)
         self.history = history or TrackHistory(max_coordinate=limits.max_coordinate,
@@ -141,8 +137,7 @@ class OnlinePredictor:
         if not self.effects:
             return self.forecast(window)
         n = len(window.ids)
-        rows = np.arange(n) if self.one_pass else nearest(window.history[:, -1], window.centre,
-                                                         self.limits.max_effect_agents)
+        rows = nearest(window.history[:, -1], window.centre, self.limits.max_effect_agents)
         out = self.effects_predictor.predict(window.history[rows], effects=True)
         forecasts, effects = np.full((n, PRED_FRAMES, 2), np.nan), np.full((n, n), np.nan)
         forecasts[rows], effects[np.ix_(rows, rows)] = out.forecasts, out.effects

@@ -23,6 +23,8 @@ EGO = 0                 # the agent slot that datasets are filtered for and that
 # "removal" forecasts again with each agent's history deleted (the paper's estimator), "head" asks the
 # model's learned effect head in the forecasts' own pass, "model" the head where the model has one.
 EFFECT_ESTIMATORS = ("model", "removal", "head")
+EFFECT_ESTIMATOR_HELP = ("how effects are estimated: model (the model's own way: its effect head if it has one), "
+                         "removal (forecast again without each agent, the paper's), head (the learned effect head)")
 
 # The predictor node's and the demo's model: the one with a learned effect head. On fresh present-removal
 # test sets its effects separate causal from non-causal neighbours with AUC 0.94, where removing each

@@ -28,12 +28,11 @@ COLUMNS = ("ade", "fde", "ace_nc", "ace_dc", "ace_ic", "auc", "spearman", "dc_vs
 def score(predictor: Predictor, data: Path) -> dict:
     metrics = evaluate(predictor, load_scenes(data))
     pairs = metrics.pop("_pairs")
-    for key, code in (("dc_vs_zero", DIRECT_CAUSAL), ("ic_vs_zero", INDIRECT_CAUSAL)):
-        m = pairs["category"] == code
-        zero = float(np.mean(pairs["true"][m]))
-        metrics[key] = float(np.mean(np.abs(pairs["estimated"][m] - pairs["true"][m]))) / zero
-    metrics["zero"] = {"ace_dc": float(np.mean(pairs["true"][pairs["category"] == DIRECT_CAUSAL])),
-                       "ace_ic": float(np.mean(pairs["true"][pairs["category"] == INDIRECT_CAUSAL]))}
+    metrics["zero"] = {}
+    for key, code in (("ace_dc", DIRECT_CAUSAL), ("ace_ic", INDIRECT_CAUSAL)):
+        # The zero estimator's error on a pair is its true effect.
+        metrics["zero"][key] = float(np.mean(pairs["true"][pairs["category"] == code]))
+        metrics[f"{key[4:]}_vs_zero"] = metrics[key] / metrics["zero"][key]
     metrics["pairs"] = int(len(pairs["true"]))
     return metrics
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import stamps
 from ..constants import NO_LABEL, OBS_FRAMES
 from ..errors import BagError
 from ..files import write_json, write_npz
@@ -38,15 +39,13 @@ class GroundTruth:
         self.by_stamp: dict[int, dict] = {}
 
     def add(self, stamp: float, columns: dict) -> None:
-        self.by_stamp[round(stamp * 1000)] = columns
+        self.by_stamp[stamps.ms(stamp)] = columns
 
     def at(self, stamp: float, tolerance_ms: int = 50) -> dict | None:
-        key = round(stamp * 1000)
-        near = [k for k in self.by_stamp if abs(k - key) <= tolerance_ms]
-        return self.by_stamp[min(near, key=lambda k: abs(k - key))] if near else None
+        return stamps.nearest(self.by_stamp, stamp, tolerance_ms)
 
     def forget_before(self, stamp: float) -> None:
-        for k in [k for k in self.by_stamp if k < round(stamp * 1000) - 1000]:
+        for k in [k for k in self.by_stamp if k < stamps.ms(stamp) - 1000]:
             del self.by_stamp[k]
 
 

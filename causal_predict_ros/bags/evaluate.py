@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import stamps
 from ..errors import BagError, CausalPredictError
 from ..evaluation.latency import latency_percentiles
 from ..evaluation.online import OnlineScorer
@@ -41,7 +42,7 @@ def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = Tr
               if c.topic == bagio.GROUND_TRUTH_TOPIC and c.msgtype == bagio.POINTCLOUD2] if effects else []
         bagio.check_types(reader, [track, *gt])
         # Ground truth is recorded after the frame it labels: know its stamps before replaying.
-        truth_stamps = {round(to_sec(m.header.stamp) * 1000) for _, _, m in bagio.messages(reader, gt)}
+        truth_stamps = {stamps.ms(to_sec(m.header.stamp)) for _, _, m in bagio.messages(reader, gt)}
     online = OnlinePredictor(predictor, effects=bool(gt))
     scorer = OnlineScorer()
     times: dict[str, list] = {"forecasts": [], "effects": []}
@@ -69,7 +70,7 @@ def evaluate(bag: Path, model: str, topic: str | None = None, effects: bool = Tr
             span = [min(span[0], stamp), max(span[1], stamp)]
             scorer.add_tracks(stamp, window.ids, window.history[:, -1])
             t0 = time.perf_counter()
-            if round(stamp * 1000) in truth_stamps:
+            if stamps.ms(stamp) in truth_stamps:
                 result = online.predict(window)
                 times["effects"].append(time.perf_counter() - t0)
                 scorer.add_effects(stamp, crowd.effects_by_pair(

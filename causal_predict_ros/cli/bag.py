@@ -9,7 +9,7 @@ import importlib
 from pathlib import Path
 
 from ..bags.bagio import STORAGES
-from .options import ESTIMATOR_HELP, ESTIMATORS
+from ..constants import EFFECT_ESTIMATOR_HELP, EFFECT_ESTIMATORS
 
 
 def _lazy(module: str, function: str = "run"):
@@ -72,6 +72,6 @@ def add_parser(sub) -> None:
     ev.add_argument("--topic", help="the track topic (default: found by its type)")
     ev.add_argument("--plots", type=Path, help="folder for a picture of the forecasts (and effects)")
     ev.add_argument("--no-effects", action="store_true", help="forecasts only")
-    ev.add_argument("--estimator", choices=ESTIMATORS, default="model", help=ESTIMATOR_HELP)
+    ev.add_argument("--estimator", choices=EFFECT_ESTIMATORS, default="model", help=EFFECT_ESTIMATOR_HELP)
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(run=_lazy("..bags.evaluate"))

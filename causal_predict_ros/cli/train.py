@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import EFFECT_ESTIMATOR_HELP, EFFECT_ESTIMATORS
 from ..errors import DatasetError, UsageError
 from ..files import write_json
-from .options import ESTIMATOR_HELP, ESTIMATORS
 
 
 def _override(items):
@@ -43,7 +43,7 @@ def add_parsers(sub) -> None:
     e.add_argument("--plots", type=Path, help="folder for plots (ACE by quantile, estimated vs true effect)")
     e.add_argument("--max-scenes", type=int, help="evaluate a random subset of this many scenes")
     e.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
-    e.add_argument("--estimator", choices=ESTIMATORS, default="model", help=ESTIMATOR_HELP)
+    e.add_argument("--estimator", choices=EFFECT_ESTIMATORS, default="model", help=EFFECT_ESTIMATOR_HELP)
     e.set_defaults(run=cmd_eval)
 
 

@@ -9,14 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import stamps
 from ..constants import DIRECT_CAUSAL, FRAME_DT, INDIRECT_CAUSAL, NON_CAUSAL, PRED_FRAMES
 
 MATCH_MS = 51       # a track frame within this of a forecast step's time stands for it
-OFFSETS = sorted(range(-MATCH_MS, MATCH_MS + 1), key=abs)
-
-
-def _key(stamp: float) -> int:
-    return int(round(stamp * 1000))   # ms, to look frames up by stamp
 
 
 class OnlineScorer:
@@ -32,14 +28,10 @@ class OnlineScorer:
         self.effect_pairs: list[tuple[float, float, int]] = []  # (estimated, true, true category)
 
     def _at(self, stamp: float) -> dict | None:
-        k = _key(stamp)
-        for dk in OFFSETS:
-            if k + dk in self.tracks:
-                return self.tracks[k + dk]
-        return None
+        return stamps.nearest(self.tracks, stamp, MATCH_MS)
 
     def add_tracks(self, stamp: float, ids, positions) -> None:
-        self.tracks[_key(stamp)] = {int(i): np.asarray(p, float) for i, p in zip(ids, positions)}
+        self.tracks[stamps.ms(stamp)] = {int(i): np.asarray(p, float) for i, p in zip(ids, positions)}
         self._score_ready(stamp)
 
     def add_forecasts(self, stamp: float, forecasts: dict) -> None:
@@ -68,15 +60,15 @@ class OnlineScorer:
                     ade.append(d.mean())
                     fde.append(d[-1])
         self.pending = keep
-        oldest = _key(now - horizon - 2 * FRAME_DT)
+        oldest = stamps.ms(now - horizon - 2 * FRAME_DT)
         for k in [k for k in self.tracks if k < oldest]:
             del self.tracks[k]
 
     def add_effects(self, stamp: float, effects: dict) -> None:
-        self._pair(_key(stamp), effects, None)
+        self._pair(stamps.ms(stamp), effects, None)
 
     def add_truth(self, stamp: float, truth: dict) -> None:
-        self._pair(_key(stamp), None, truth)
+        self._pair(stamps.ms(stamp), None, truth)
 
     def _pair(self, k: int, effects, truth) -> None:
         if effects is not None:

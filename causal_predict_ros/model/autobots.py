@@ -196,7 +196,8 @@ class Forecaster(nn.Module):
     def inputs(self, hist, valid):
         """Everything the layers need that no counterfactual changes: embedded histories (B, N, T, d),
         temporal padding (B, N, T), each social layer's geometry terms and which pairs it may connect
-        ((B, T, N, N): key observed, within the layer's radius), and the agents' frames."""
+        ((B, T, N, N): key observed, within the layer's radius), the agents' frames, and the pairs' geometry
+        (B, N, T, N, 7) [i, t, j] (pair_features; the effect head reads it too)."""
         B, N, T, _ = hist.shape
         assert T == OBS, f"expected {OBS} observed steps, got {T}"
         hist = torch.where(valid[..., None], hist, torch.zeros_like(hist))
@@ -220,15 +221,17 @@ class Forecaster(nn.Module):
                 near = (pairs[..., 2] <= self.cfg.social_radius[layer]) & valid[..., None]
                 links.append(observed & near)
         geo = [social.geometry_terms(pairs) for social in self.social]
-        return x, pad, geo, links, origin, rot
+        return x, pad, geo, links, origin, rot, pairs
 
     def encode(self, hist, valid, keep=None, only: int | None = None):
         """Encoded histories (B, V, N, T, d) and the frames. hist (B, N, T, 2) world, NaN allowed where
         invalid; valid (B, N, T); keep (B, V, N) which agents each variant keeps (default: one variant
         with every agent that has an observation); ``only``: encode just that agent slot (N = 1 in the
         encoding; frames and padding stay whole)."""
-        inputs = self.inputs(hist, valid)
-        _, pad, _, _, origin, rot = inputs
+        return self._encoded(self.inputs(hist, valid), valid, keep, only)
+
+    def _encoded(self, inputs, valid, keep, only):
+        _, pad, _, _, origin, rot, _ = inputs
         if keep is None:
             keep = valid.any(-1)[:, None]
         return self.encode_inputs(inputs, keep, only), origin, rot, pad
@@ -236,7 +239,7 @@ class Forecaster(nn.Module):
     def encode_inputs(self, inputs, keep, only: int | None = None):
         """``encode`` of precomputed ``inputs``: (B, V, N, T, d) for keep (B, V, N), or (B, V, 1, T, d)
         with ``only``."""
-        x, pad, geo, links, _, _ = inputs
+        x, pad, geo, links, _, _, _ = inputs
         B, N, T, _ = x.shape
         V = keep.shape[1]
         eye = torch.eye(N, dtype=torch.bool, device=x.device)[:, None, :]
@@ -281,8 +284,9 @@ class Forecaster(nn.Module):
         ``with_effects``: also the effect head's estimates, ``effects`` (B, N, N) [i, j] (one variant, every
         agent: no ``keep`` or ``only``), with ``prior`` (B, N, N) for a head that reads it (sim/prior.py).
         """
-        memory, origin, rot, pad = self.encode(hist, valid, keep, only)
-        effects = self.pair_effects(hist, valid, memory, origin, rot, prior) if with_effects else None
+        inputs = self.inputs(hist, valid)
+        memory, origin, rot, pad = self._encoded(inputs, valid, keep, only)
+        effects = self.pair_effects(memory, inputs[-1], valid, prior) if with_effects else None
         if only is not None:
             s = slice(only, only + 1)
             origin, rot, pad = origin[:, s], rot[:, s], pad[:, s]
@@ -291,14 +295,13 @@ class Forecaster(nn.Module):
         return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot,
                 "effects": effects}
 
-    def pair_effects(self, hist, valid, memory, origin, rot, prior=None):
-        """The effect head's (B, N, N) estimates from ``encode``'s outputs of one variant with every agent."""
+    def pair_effects(self, memory, pairs, valid, prior=None):
+        """The effect head's (B, N, N) estimates from the encoding of one variant with every agent and the
+        pairs' geometry that ``inputs`` computed for it, (B, N, T, N, 7) [i, t, j]."""
         if self.effect_head is None:
             raise ConfigError("this model has no effect head (model config effect_head: 0)")
-        if memory.shape[1] != 1 or memory.shape[2] != hist.shape[1]:
+        if memory.shape[1] != 1 or memory.shape[2] != valid.shape[1]:
             raise ValueError("the effect head needs one variant with every agent encoded")
-        hist = torch.where(valid[..., None], hist, torch.zeros_like(hist))
-        pairs = pair_features(hist, valid, origin, rot).transpose(1, 2)      # (B, N, T, N, 7) [i, t, j]
         return self.effect_head(memory[:, 0, :, -1], pairs, valid, prior)
 
     def embedding(self, memory: torch.Tensor) -> torch.Tensor:

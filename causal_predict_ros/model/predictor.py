@@ -69,14 +69,11 @@ def resolve_model(name_or_path) -> Path:
     return p
 
 
-ESTIMATORS = EFFECT_ESTIMATORS      # constants.py says what each one is
-
-
 def choose_estimator(model: Forecaster, estimator: str = "model") -> str:
     """The estimator ``estimator`` names for ``model``: "removal" or "head"; ConfigError (a ValueError)
     if it cannot."""
-    if estimator not in ESTIMATORS:
-        raise ConfigError(f"effect estimator must be one of {', '.join(ESTIMATORS)}, not {estimator!r}")
+    if estimator not in EFFECT_ESTIMATORS:
+        raise ConfigError(f"effect estimator must be one of {', '.join(EFFECT_ESTIMATORS)}, not {estimator!r}")
     if estimator == "model":
         return "head" if model.effect_head is not None else "removal"
     if estimator == "head" and model.effect_head is None:
@@ -95,7 +92,7 @@ class Predictor:
         """Load a checkpoint (raises ModelLoadError). ``threads`` sets torch's intra-op thread count;
         ``retain_memory`` has this process keep freed memory for the next call (allocator.py: the
         removal pass runs faster without page faults, at its peak resident size); ``estimator``: how
-        ``predict`` estimates effects (ESTIMATORS; ConfigError for one the model cannot run)."""
+        ``predict`` estimates effects (constants.EFFECT_ESTIMATORS; ConfigError for one the model cannot run)."""
         if threads is not None:
             torch.set_num_threads(int(threads))
         if retain_memory:
@@ -147,10 +144,16 @@ class Predictor:
         mu = self._forward(h)
         return np.where(valid[:, :, -1, None, None], mu, np.nan)
 
-    def _prior(self, h: np.ndarray) -> torch.Tensor | None:
-        """The crowd model's rollout estimate (B, N, N) for histories h (B, N, 8, 2), where the head reads it."""
+    def _head_pass(self, h: np.ndarray):
+        """One pass with the effect head over histories h (B, N, 8, 2): forecasts (B, N, 12, 2) about
+        the anchor, effects (B, N, N), the validity mask and the anchor (``_tensors``). An agent never
+        observed has no history to remove: like the removal estimate, its effect is exactly 0."""
+        hist, valid, anchor = self._tensors(h)
         guesses = self.model.cfg.effect_prior
-        return torch.from_numpy(prior_effects(h, guesses)) if guesses else None
+        prior = torch.from_numpy(prior_effects(h, guesses)) if guesses else None
+        with torch.inference_mode():
+            out = self.model(hist, valid, with_effects=True, prior=prior)
+        return out["mu"][:, 0], torch.where(valid.any(-1)[:, None], out["effects"], 0.0), valid, anchor
 
     def effect_rows(self, histories, agent: int) -> np.ndarray:
         """The effect head's estimates of every agent's effect on ``agent``, for a batch of scenes:
@@ -159,12 +162,8 @@ class Predictor:
         each scene without the agent)."""
         if self.estimator != "head":
             raise ValueError("effect_rows needs the head estimator")
-        h = self.check_history(histories, batched=True)
-        hist, valid, _ = self._tensors(h)
-        with torch.inference_mode():
-            rows = self.model(hist, valid, with_effects=True, prior=self._prior(h))["effects"][:, agent]
-        rows = rows.double().numpy()
-        rows = np.where(valid.numpy().any(-1), rows, 0.0)
+        _, effects, valid, _ = self._head_pass(self.check_history(histories, batched=True))
+        rows = effects[:, agent].double().numpy()
         rows[:, agent] = np.nan
         rows[~valid[:, agent, -1].numpy()] = np.nan
         return rows
@@ -178,13 +177,12 @@ class Predictor:
         if not effects:
             mu = self._forward(h[None])[0]
             return Prediction(np.where(has_forecast[:, None, None], mu, np.nan), None)
-        hist, valid, anchor = self._tensors(h[None])
-        with torch.inference_mode():
-            if self.estimator == "head":
-                out = self.model(hist, valid, with_effects=True, prior=self._prior(h[None]))
-                # An agent never observed has no history to remove: like the removal estimate, exactly 0.
-                mu, gap = out["mu"][0, 0], torch.where(valid[0].any(-1), out["effects"][0], 0.0)
-            else:
+        if self.estimator == "head":
+            mu, gap, _, anchor = self._head_pass(h[None])
+            mu, gap = mu[0], gap[0]
+        else:
+            hist, valid, anchor = self._tensors(h[None])
+            with torch.inference_mode():
                 mu, gap = removal_effects(self.model, hist, valid)
         forecasts = np.where(has_forecast[:, None, None], mu.double().numpy() + anchor[0], np.nan)
         out_effects = gap.double().numpy()

@@ -45,7 +45,7 @@ def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, 
     the changed pairs.
     """
     inputs = model.inputs(hist, valid)
-    x0, pad, geo, links, origin, rot = inputs
+    x0, pad, geo, links, origin, rot, _ = inputs
     N, dev = x0.shape[1], hist.device
     seen = valid[0].any(-1)
     removed = torch.cat([torch.zeros(1, N, dtype=torch.bool, device=dev), torch.eye(N, dtype=torch.bool,
@@ -85,7 +85,7 @@ def _sparse_encoder(model: Forecaster, inputs, changes, keep, merge):
 
     ``merge`` forces (True) or forbids (False) one social-attention call for the factual scene and
     the removals together; by default it is chosen per layer (see below)."""
-    x0, pad, geo, links, _, _ = inputs
+    x0, pad, geo, links, _, _, _ = inputs
     _, N, T, d = x0.shape
     V, dev = len(keep), x0.device
     every = torch.arange(N, device=dev)

@@ -8,6 +8,7 @@ from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2
 
+from .. import stamps
 from ..evaluation.latency import latency_percentiles
 from ..evaluation.online import OnlineScorer
 from ..io import crowd as tables
@@ -43,7 +44,7 @@ class DemoMonitor(Node):
     def on_message(self, topic: str, msg: PointCloud2) -> None:
         now = time.perf_counter()
         stamp = to_sec(msg.header.stamp)
-        key = int(round(stamp * 1000))
+        key = stamps.ms(stamp)
         with self.lock:
             self.counts[topic] += 1
             if self.writer is not None:

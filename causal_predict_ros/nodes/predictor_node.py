@@ -40,8 +40,7 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .. import constants
-from ..constants import CAUSAL_MIN, EFFECT_ESTIMATORS
+from ..constants import CAUSAL_MIN, DEFAULT_MODEL, EFFECT_ESTIMATOR_HELP, EFFECT_ESTIMATORS
 from ..errors import CausalPredictError, ConfigError, FrameError, ParameterError
 from ..evaluation.latency import latency_percentiles
 from ..io import crowd as tables
@@ -55,7 +54,6 @@ from .newest import Newest
 
 INPUTS = ("pointcloud2", "markerarray", "posearray")
 ODOM_MAX_AGE = 0.5   # s: older robot odometry is not merged into a frame
-DEFAULT_MODEL = constants.DEFAULT_MODEL
 
 
 class PredictorNode(Node):
@@ -81,10 +79,7 @@ class PredictorNode(Node):
                                              "get forecasts without effects", low=2, high=10000),
             max_coordinate=common.declare(self, "max_coordinate", MAX_COORDINATE, "a frame with |x| or |y| above "
                                           "this (m) is rejected", low=1.0, high=1e9))
-        estimator = common.declare(self, "effect_estimator", "model", "how effects are estimated: model (the "
-                                   "model's own way: its effect head if it has one), removal (forecast again without "
-                                   "each agent, the paper's), head (the model's learned effect head)",
-                                   choices=EFFECT_ESTIMATORS)
+        estimator = common.declare(self, "effect_estimator", "model", EFFECT_ESTIMATOR_HELP, choices=EFFECT_ESTIMATORS)
         try:
             predictor = Predictor.load(model, threads=threads, estimator=estimator)
         except ConfigError as e:                # an estimator the model cannot run (not a bad model file)

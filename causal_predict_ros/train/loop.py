@@ -113,12 +113,13 @@ class TrainingObjective(torch.nn.Module):
     def forward(self, scenes: SceneSet, idx, rng, generator):
         model, cfg = self.model, self.cfg
         hidden = late_starts(scenes.present[idx].shape, cfg.late_start_prob, rng)
-        past, valid = to_tensors(_hide(scenes.past[idx], hidden))
+        seen = _hide(scenes.past[idx], hidden)
+        past, valid = to_tensors(seen)
         future = torch.from_numpy(scenes.future[idx])
         target = torch.from_numpy(scenes.present[idx] & np.isfinite(scenes.future[idx]).all((-1, -2)))
         prior = None
         if cfg.effect_head_weight > 0 and cfg.model.effect_prior:     # from what the model sees: late starts hidden
-            prior = torch.from_numpy(prior_effects(_hide(scenes.past[idx], hidden), cfg.model.effect_prior))
+            prior = torch.from_numpy(prior_effects(seen, cfg.model.effect_prior))
         out = model(past, valid, with_effects=cfg.effect_head_weight > 0, prior=prior)
         pred, stats = losses.prediction_loss(out, future, target, cfg.ade_fde_weight)
         reg = head = pred * 0.0

@@ -69,8 +69,8 @@ def test_windows_resample_the_tracks_onto_the_grid(reference):
     t = T0 + 0.4 * np.arange(20)
     np.testing.assert_allclose(first[:, 0], 0.8 * (t - T0), atol=1e-5)
     # walker 3 leaves at 12 s: windows past it hold it NaN after, never an invented position
-    # a grid point is read once the frames up to max_gap (1 s) after it are in
-    assert np.isnan(traj).any() and stats["windows"] == int((19.9 - 1.0 - 19 * 0.4) / 0.4 + 1e-9) + 1
+    # every grid point up to the last frame makes a window (those of the last second once the bag ends)
+    assert np.isnan(traj).any() and stats["windows"] == int((19.9 - 19 * 0.4) / 0.4 + 1e-9) + 1
 
 
 def _train(tmp_path, data, method, out):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from causal_predict_ros.bags import bagio
-from causal_predict_ros.bags.ethucy import read_scene, segments, tracks
 from causal_predict_ros.errors import UsageError
+from causal_predict_ros.ethucy.files import read_scene, segments, tracks
 from causal_predict_ros.io import crowd
 from helpers import run_cli
 

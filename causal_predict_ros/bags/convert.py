@@ -193,6 +193,7 @@ def _convert(bag: Path, track, gt: list, total: int, phase: float | None, folder
                 malformed += 1
     bar.update(total - bar.n)
     bar.close()
+    writer.waiting.extend(builder.finish())          # the bag's last second of windows
     writer.release(np.inf, final=True)
     counts = writer.counts
     if not counts["scenes"]:

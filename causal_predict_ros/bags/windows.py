@@ -110,6 +110,12 @@ class WindowBuilder:
         """One frame; the windows it completes. A refused frame (the node would refuse it too) is counted."""
         history = self.online.history
         resets = history.resets
+        # A frame more than max_gap after the newest bridges no gap before it, and one off the timeline may
+        # start a new one (the history then resets): the grid points up to the newest are read from the
+        # histories before the frame changes them, and added once it is accepted.
+        newest = history.newest
+        before = self._read_until(newest) if newest is not None and self.t0 is not None and (
+            stamp > newest + history.max_gap or stamp < newest) else []
         try:
             self.online.update(stamp, ids, positions)
         except FrameError:
@@ -118,6 +124,7 @@ class WindowBuilder:
         self.accepted += 1
         if not self.first <= stamp <= self.last:
             self.first, self.last = min(self.first, stamp), max(self.last, stamp)
+        done = [self._add(*point) for point in before]
         if history.resets != resets or self.t0 is None:     # a start, or time jumped: windows do not span it
             first = history.oldest_stamp()
             first = float(stamp) if first is None else first
@@ -125,11 +132,28 @@ class WindowBuilder:
                 self.phase + math.ceil((first - self.phase) / FRAME_DT - 1e-6) * FRAME_DT
             self.points.reset()
         assert history.newest is not None
-        done = []
-        while (t := self.t0 + self.points.count * FRAME_DT) + history.max_gap <= history.newest:
-            ids_now = history.ids()
-            self.points.add(t, ids_now, history.resample(ids_now, t, 1)[:, 0])
-            first = self.points.count - N_FRAMES            # the window these 20 points make
-            if first >= 0 and first % self.stride == 0:
-                done.append(self.points.window())
+        done += [self._add(*point) for point in self._read_until(history.newest - history.max_gap)]
         return [w for w in done if w is not None]
+
+    def finish(self) -> list[Window]:
+        """The windows of the grid points after the last one a frame completed, up to the newest frame:
+        no frame will come to bridge a gap there, so they are read as they are."""
+        newest = self.online.history.newest
+        if newest is None or self.t0 is None:
+            return []
+        return [w for w in (self._add(*point) for point in self._read_until(newest)) if w is not None]
+
+    def _read_until(self, last: float) -> list[tuple[float, np.ndarray, np.ndarray]]:
+        """(stamp, ids, positions) of the grid points not yet added, up to ``last`` (and 1 us after it)."""
+        assert self.t0 is not None
+        history = self.online.history
+        points: list[tuple[float, np.ndarray, np.ndarray]] = []
+        while (t := self.t0 + (self.points.count + len(points)) * FRAME_DT) <= last + 1e-6:
+            ids_now = history.ids()
+            points.append((t, ids_now, history.resample(ids_now, t, 1)[:, 0]))
+        return points
+
+    def _add(self, t: float, ids: np.ndarray, at: np.ndarray) -> Window | None:
+        self.points.add(t, ids, at)
+        first = self.points.count - N_FRAMES            # the window these 20 points make
+        return self.points.window() if first >= 0 and first % self.stride == 0 else None

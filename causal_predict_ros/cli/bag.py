@@ -55,7 +55,7 @@ def add_parser(sub) -> None:
     eth.add_argument("--out", required=True, type=Path, help="bag folder to create")
     eth.add_argument("--rate-hz", type=float, help="resample to this rate (default: 2.5 Hz as annotated)")
     eth.add_argument("--storage", choices=sorted(STORAGES), default="mcap")
-    eth.set_defaults(run=_lazy("..bags.ethucy"))
+    eth.set_defaults(run=_lazy("..bags.from_ethucy"))
 
     conv = s.add_parser("convert", help="a bag's tracks as a dataset that train and eval --data read")
     conv.add_argument("bag", type=Path)

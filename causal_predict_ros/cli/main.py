@@ -7,7 +7,7 @@ import sys
 import threading
 
 from ..errors import CausalPredictError
-from . import bag, demo, sim, train
+from . import bag, demo, ethucy, sim, train
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,6 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_parsers(sub)
     demo.add_parser(sub)
     bag.add_parser(sub)
+    ethucy.add_parser(sub)
     return parser
 
 

@@ -150,3 +150,20 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
                                  **_slopes(true, others, cat, pair)}
     result["_pairs"] = {"true": true[pair], "estimated": est[pair], "category": cat[pair]}
     return result
+
+
+def all_agent_scores(predictor, scenes: SceneSet, chunk: int = 32) -> dict:
+    """ADE and FDE over every agent observed at all 8 past and 12 future points of every scene, each
+    forecast from the one pass over its scene (a windows dataset loaded one scene per window scores each
+    complete agent once: the benchmark protocol, without a pass per agent)."""
+    errors = []
+    order = np.argsort(scenes.sizes(), kind="stable")          # similar sizes batched: little padding
+    for i in range(0, len(order), chunk):
+        idx = order[i:i + chunk]
+        past, future = scenes.past[idx], scenes.future[idx]
+        complete = np.isfinite(past).all((-1, -2)) & np.isfinite(future).all((-1, -2))
+        forecast = predictor.forecast(past)
+        errors.append(np.linalg.norm(forecast[complete] - future[complete], axis=-1))
+    err = np.concatenate(errors) if errors else np.zeros((0, 12))
+    return {"agents": int(len(err)), "ade": float(err.mean()) if len(err) else None,
+            "fde": float(err[:, -1].mean()) if len(err) else None}

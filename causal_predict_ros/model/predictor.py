@@ -138,11 +138,15 @@ class Predictor:
         if len(h) == 0 or h.shape[1] == 0:
             return np.full(h.shape[:2] + (PRED, 2), np.nan)
         valid = np.isfinite(h).all(-1)
+        # Slots after the last observed agent (a dataset's padding) change nothing: they are not passed.
+        seen = valid.any((0, 2))
+        n = max(int(len(seen) - np.argmax(seen[::-1])) if seen.any() else 1, 1)
         if agent is not None:
-            mu = self._forward(h, agent)[:, 0]
+            mu = self._forward(h[:, :max(n, agent + 1)], agent)[:, 0]
             return np.where(valid[:, agent, -1, None, None], mu, np.nan)
-        mu = self._forward(h)
-        return np.where(valid[:, :, -1, None, None], mu, np.nan)
+        out = np.full(h.shape[:2] + (PRED, 2), np.nan)
+        out[:, :n] = np.where(valid[:, :n, -1, None, None], self._forward(h[:, :n]), np.nan)
+        return out
 
     def _head_pass(self, h: np.ndarray):
         """One pass with the effect head over histories h (B, N, 8, 2): forecasts (B, N, 12, 2) about

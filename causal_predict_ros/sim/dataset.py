@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import AMBIGUOUS, DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, N_FRAMES, NO_LABEL, NON_CAUSAL
+from ..constants import AMBIGUOUS, DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, N_FRAMES, NO_LABEL, NON_CAUSAL, OBS_FRAMES
 from ..errors import DatasetError
 from ..files import read_npz, write_json, write_npz
 from . import filters
@@ -185,8 +185,11 @@ def generate(scenario: str, n_scenes: int, seed: int, out: Path, workers: int = 
     return stats
 
 
-def load(path: Path) -> dict:
-    """All shards of a dataset folder, concatenated (or one shard file)."""
+def load(path: Path, one_per_window: bool = False, max_agents: int | None = None) -> dict:
+    """All shards of a dataset folder, concatenated (or one shard file). ``one_per_window``: a windows
+    dataset gives one scene per window (its first complete agent the ego) instead of one per complete
+    agent; what the prediction loss sees is the same, every agent being a target in its scene.
+    ``max_agents``: see scenes_of_windows."""
     path = Path(path)
     files = [path] if path.is_file() else sorted(path.glob("shard_*.npz"))
     if not files:
@@ -198,7 +201,7 @@ def load(path: Path) -> dict:
         if missing:
             raise DatasetError(f"{f}: not a dataset shard (no {', '.join(missing)})")
         if WINDOW_KEY in arrays:
-            arrays = scenes_of_windows(arrays)
+            arrays = scenes_of_windows(arrays, one_per_window, max_agents)
         parts.append({k: arrays[k] for k in SHARD_KEYS if k in arrays})
     keys = [k for k in SHARD_KEYS if k in parts[0]]
     if any(sorted(p) != sorted(keys) for p in parts):
@@ -207,23 +210,73 @@ def load(path: Path) -> dict:
     return {k: np.concatenate([_pad_slots(k, p[k], N) for p in parts]) for k in keys}
 
 
-def scenes_of_windows(windows: dict) -> dict:
-    """A shard of windows (W, n) as scenes, one per (window, complete agent): that agent in slot 0, the
-    window's other agents after it in their order, and the effect matrices reordered alike (``ids`` and
-    ``stamp``, when the windows have them, say which agents and window each scene came from)."""
+def scenes_of_windows(windows: dict, one_per_window: bool = False, max_agents: int | None = None) -> dict:
+    """A shard of windows (W, n) as scenes, one per (window, complete agent) (or per window, its first
+    complete agent): that agent in slot 0, the window's other agents after it in their order, and the
+    effect matrices reordered alike (``ids`` and ``stamp``, when the windows have them, say which agents
+    and window each scene came from). ``max_agents`` (with ``one_per_window``): a window with more
+    observed agents becomes several scenes, each a complete agent not yet in one and its nearest
+    observed agents at the last observed frame, until every complete agent is in a scene."""
     w, ego = np.nonzero(windows[WINDOW_KEY])
-    slot = np.arange(windows["present"].shape[1])[None]
+    n = windows["present"].shape[1]
+    if one_per_window:
+        w, first = np.unique(w, return_index=True)
+        ego = ego[first]
+    slot = np.arange(n)[None]
     e = ego[:, None]
     order = np.where(slot == 0, e, np.where(slot <= e, slot - 1, slot))      # (S, n): window slot of each
-    scenes = {key: windows[key][w[:, None], order] for key in ("trajectories", "present", "ids") if key in windows}
+    if one_per_window and max_agents is not None and (windows["present"].sum(1) > max_agents).any():
+        w, order = _cut_crowds(windows, w, order, max_agents)
+    scenes = {key: _take(windows[key][w[:, None], np.maximum(order, 0)], order >= 0, key)
+              for key in ("trajectories", "present", "ids") if key in windows}
     if "stamp" in windows:
         scenes["stamp"] = windows["stamp"][w]
+    both = (order >= 0)[:, :, None] & (order >= 0)[:, None, :]
     for key in ("effects", "category"):
         if key in windows:
-            scenes[key] = windows[key][w[:, None, None], order[:, :, None], order[:, None, :]]
+            o = np.maximum(order, 0)
+            scenes[key] = _take(windows[key][w[:, None, None], o[:, :, None], o[:, None, :]], both, key)
     if "category" in scenes:
         scenes["direct"] = scenes["category"] == DIRECT_CAUSAL
     return scenes
+
+
+def _take(a: np.ndarray, used: np.ndarray, key: str) -> np.ndarray:
+    """``a`` with the slots not ``used`` (order -1: no agent) emptied as ``_pad_slots`` marks them."""
+    if used.all():
+        return a
+    fill = {"present": False, "ids": -1, "category": NO_LABEL}.get(key, np.nan)
+    return np.where(used.reshape(used.shape + (1,) * (a.ndim - used.ndim)), a, np.array(fill, a.dtype))
+
+
+def _cut_crowds(windows: dict, w: np.ndarray, order: np.ndarray, max_agents: int):
+    """Scenes of at most ``max_agents`` slots (see scenes_of_windows): (window of each, slot order with
+    -1 for an empty slot)."""
+    traj, present, complete = windows["trajectories"], windows["present"], windows[WINDOW_KEY]
+    past = traj[:, :, :OBS_FRAMES]
+    seen = np.isfinite(past[..., 0])
+    last_seen = OBS_FRAMES - 1 - np.argmax(seen[:, :, ::-1], axis=2)
+    last = np.take_along_axis(past, last_seen[..., None, None], 2)[:, :, 0]       # (W, n, 2)
+    rows, orders = [], []
+    for r, o in zip(w, order):
+        if present[r].sum() <= max_agents:
+            rows.append(r)
+            orders.append(o)
+            continue
+        observed = np.flatnonzero(present[r])
+        todo = complete[r].copy()
+        while todo.any():
+            ego = int(np.argmax(todo))
+            d = np.linalg.norm(last[r, observed] - last[r, ego], axis=-1)
+            members = observed[np.argsort(d, kind="stable")[:max_agents]]
+            todo[members] = False
+            rows.append(r)
+            orders.append(np.r_[ego, np.sort(members[members != ego])])
+    width = max(len(o) for o in orders)
+    out = np.full((len(orders), width), -1, np.int64)
+    for k, o in enumerate(orders):
+        out[k, :len(o)] = o
+    return np.array(rows, np.int64), out
 
 
 def _pad_slots(key: str, a: np.ndarray, n: int) -> np.ndarray:

@@ -67,6 +67,26 @@ class SceneSet:
     def __len__(self) -> int:
         return len(self.present)
 
+    def sizes(self) -> np.ndarray:
+        """(S,) slots in use per scene: one after the last slot with any observed or future position."""
+        used = np.isfinite(self.past[..., 0]).any(-1) | np.isfinite(self.future[..., 0]).any(-1)
+        return np.where(used.any(1), used.shape[1] - np.argmax(used[:, ::-1], 1), 0)
+
+    def trimmed(self) -> SceneSet:
+        """The same scenes without the trailing slots that are empty in all of them (padding of a dataset
+        whose scenes differ in size)."""
+        n = max(int(self.sizes().max(initial=0)), 1)
+        if n == self.present.shape[1]:
+            return self
+        cf = self.cf
+        if isinstance(cf, PresentRemoval):
+            cf = PresentRemoval(cf.trajectories[:, :n])
+        elif cf is not None:
+            cf = cf[:, :n, :n]
+        pick = lambda a: None if a is None else a[:, :n, :n]  # noqa: E731
+        return SceneSet(self.past[:, :n], self.future[:, :n], self.present[:, :n], cf, pick(self.effects),
+                        pick(self.category), self.removal)
+
     def take(self, idx) -> SceneSet:
         """The scenes at idx (labels and counterfactuals included)."""
         pick = lambda a: None if a is None else a[idx]  # noqa: E731
@@ -74,9 +94,11 @@ class SceneSet:
                         pick(self.category), self.removal)
 
 
-def load_scenes(path: Path, with_counterfactuals: bool = True) -> SceneSet:
-    """A simulated dataset folder (or shard) as a SceneSet; raises DatasetError."""
-    data = dataset.load(path)
+def load_scenes(path: Path, with_counterfactuals: bool = True, one_per_window: bool = False,
+                max_agents: int | None = None) -> SceneSet:
+    """A simulated dataset folder (or shard) as a SceneSet; raises DatasetError. ``one_per_window``,
+    ``max_agents``: see ``dataset.load``."""
+    data = dataset.load(path, one_per_window, max_agents)
     traj = data["trajectories"].astype(np.float32)
     manifest = Path(path) / "manifest.json"
     removal = None

@@ -8,7 +8,11 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..model.autobots import ModelConfig
 
-METHODS = ("baseline", "augment", "contrastive", "ranking", "counterfactual")
+METHODS = ("baseline", "vanilla", "augment", "contrastive", "ranking", "counterfactual")
+# With sim_data (sim-to-real), what each method adds to the real batch's prediction loss, from a simulated
+# batch: vanilla its prediction loss, augment that and its scenes without a non-causal neighbour,
+# contrastive and ranking only their regulariser; baseline nothing (it reads no simulated data).
+SIM_TO_REAL = ("baseline", "vanilla", "augment", "contrastive", "ranking")
 
 
 @dataclass
@@ -17,10 +21,16 @@ class TrainConfig:
     train_data: str = "data/open_area_train"
     val_data: str = "data/open_area_val"
     init: str | None = None              # checkpoint to fine-tune from (weights only)
+    # Sim-to-real: train_data is real (no labels needed) and every step also draws sim_batch_size scenes
+    # of this simulated, labelled dataset for the method's part of the loss (SIM_TO_REAL)
+    sim_data: str | None = None
+    sim_batch_size: int = 8
     epochs: int = 10
     batch_size: int = 16
     lr: float = 7.5e-4
     weight_decay: float = 0.0
+    lr_schedule: str = "constant"          # or cosine: lr down to lr * lr_final_ratio over the epochs
+    lr_final_ratio: float = 0.05
     grad_clip: float = 1.0
     ade_fde_weight: float = 100.0
     regulariser_weight: float = 1000.0
@@ -42,6 +52,13 @@ class TrainConfig:
     effect_head_weight: float = 0.0
     effect_head_log_weight: float = 0.0   # the head loss's log-space term (losses.effect_head_loss)
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
+    # A windows dataset (bag convert, ethucy prepare) trains on one scene per window rather than one per
+    # complete agent: the same targets (every agent is one), a fraction of the passes
+    one_scene_per_window: bool = False
+    # With one_scene_per_window: a window with more observed agents is several scenes, each a complete
+    # agent and its nearest (sim.dataset.scenes_of_windows), so that no pass costs N^2 of a whole crowd
+    max_scene_agents: int | None = None
+    size_buckets: bool = False            # batches of scenes of similar size (train.data.batches)
     max_train_scenes: int | None = None
     val_scenes: int = 500
     select_on: str = "ade"                # validation metric that picks best.pt: ade or ace
@@ -59,12 +76,29 @@ class TrainConfig:
 def _check(cfg: TrainConfig) -> TrainConfig:
     if cfg.method not in METHODS:
         raise ConfigError(f"method must be one of {', '.join(METHODS)}, not {cfg.method!r}")
+    if cfg.lr_schedule not in ("constant", "cosine"):
+        raise ConfigError(f"lr_schedule must be constant or cosine, not {cfg.lr_schedule!r}")
+    if not isinstance(cfg.lr_final_ratio, (int, float)) or not 0 <= cfg.lr_final_ratio <= 1:
+        raise ConfigError(f"lr_final_ratio must be between 0 and 1, not {cfg.lr_final_ratio!r}")
     if cfg.select_on not in ("ade", "ace"):
         raise ConfigError(f"select_on must be ade or ace, not {cfg.select_on!r}")
-    for name in ("epochs", "batch_size", "threads", "val_scenes"):
+    if cfg.max_scene_agents is not None and (not isinstance(cfg.max_scene_agents, int) or cfg.max_scene_agents < 2
+                                             or not cfg.one_scene_per_window):
+        raise ConfigError(f"max_scene_agents must be an integer of at least 2, with one_scene_per_window; "
+                          f"got {cfg.max_scene_agents!r}")
+    if cfg.method == "vanilla" and not cfg.sim_data:
+        raise ConfigError("method vanilla is sim-to-real: it needs sim_data (a simulated dataset)")
+    if cfg.sim_data and cfg.method not in SIM_TO_REAL:
+        raise ConfigError(f"with sim_data the method must be one of {', '.join(SIM_TO_REAL)}, not {cfg.method!r}")
+    if cfg.sim_data and cfg.method == "baseline":
+        raise ConfigError("baseline trains on the real data alone: leave sim_data out")
+    if cfg.sim_data and cfg.effect_head_weight > 0:
+        raise ConfigError("effect_head_weight needs labelled training data; sim-to-real's real data has none")
+    for name in ("epochs", "batch_size", "threads", "val_scenes", "sim_batch_size"):
         if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
             raise ConfigError(f"{name} must be a positive integer, not {getattr(cfg, name)!r}")
-    for name in ("keep_epochs", "freeze_projection", "ranking_relative", "compare_without_dropout"):
+    for name in ("keep_epochs", "freeze_projection", "ranking_relative", "compare_without_dropout",
+                 "one_scene_per_window", "size_buckets"):
         if not isinstance(getattr(cfg, name), bool):
             raise ConfigError(f"{name} must be true or false, not {getattr(cfg, name)!r}")
     for name in ("effect_weight", "effect_head_weight", "effect_head_log_weight"):

@@ -14,10 +14,22 @@ def to_tensors(past: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.from_numpy(np.nan_to_num(past)), torch.from_numpy(valid)
 
 
-def batches(n: int, batch_size: int, rng: np.random.Generator | None, rank: int = 0, world: int = 1):
-    """Index batches over n scenes: shuffled when rng is given; rank r of world takes every world-th batch."""
+BUCKET_BATCHES = 50      # batches whose scenes are sorted by size together
+
+
+def batches(n: int, batch_size: int, rng: np.random.Generator | None, rank: int = 0, world: int = 1,
+            sizes: np.ndarray | None = None):
+    """Index batches over n scenes: shuffled when rng is given; rank r of world takes every world-th batch.
+    ``sizes`` (n,) (agents per scene; with rng): each run of BUCKET_BATCHES shuffled batches is regrouped
+    by size, and the batches shuffled again, so that a batch pads few empty slots (real crowds range from
+    2 to 80 people)."""
     order = rng.permutation(n) if rng is not None else np.arange(n)
+    if sizes is not None and rng is not None:
+        span = batch_size * BUCKET_BATCHES
+        order = np.concatenate([o[np.argsort(sizes[o], kind="stable")] for o in np.split(order, range(span, n, span))])
     chunks = [order[i:i + batch_size] for i in range(0, n, batch_size)]
+    if sizes is not None and rng is not None:
+        chunks = [chunks[k] for k in rng.permutation(len(chunks))]
     if world > 1:
         usable = len(chunks) - len(chunks) % world    # every rank the same number of steps
         chunks = chunks[:usable][rank::world]

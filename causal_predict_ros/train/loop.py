@@ -19,7 +19,7 @@ import torch
 from .. import distributed
 from ..constants import EGO, NON_CAUSAL_MAX, OBS_FRAMES
 from ..errors import ConfigError, DatasetError, ModelLoadError
-from ..evaluation.metrics import evaluate
+from ..evaluation.metrics import all_agent_scores, evaluate
 from ..files import write_json
 from ..model import checkpoint
 from ..model.autobots import Forecaster, ModelConfig
@@ -49,6 +49,16 @@ def _hide(past: np.ndarray, hidden: np.ndarray) -> np.ndarray:
     return np.where(hidden[..., None], np.nan, past).astype(np.float32)
 
 
+def learning_rate(cfg: TrainConfig, progress: float) -> float:
+    """The learning rate after ``progress`` epochs: constant, or with ``lr_schedule: cosine`` falling from
+    lr to lr_final along half a cosine over the run's epochs (a function of the step alone, so that a
+    resumed run continues the same curve)."""
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    final = cfg.lr * cfg.lr_final_ratio
+    return final + 0.5 * (cfg.lr - final) * (1 + np.cos(np.pi * min(progress / cfg.epochs, 1.0)))
+
+
 @contextmanager
 def dropout_off(model):
     """Passes without dropout (gradients still flow): for comparisons that should see only the removal."""
@@ -62,14 +72,16 @@ def dropout_off(model):
 
 def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden, rng, generator, factual):
     """The contrastive or ranking loss over the ego's embeddings in factual and counterfactual scenes.
-    ``factual``: the (past, valid) tensors the factual ``memory`` was encoded from."""
+    ``factual``: the (past, valid) tensors the factual ``memory`` was encoded from (``memory`` None: the
+    factual scenes are encoded here, without dropout, as with compare_without_dropout)."""
     rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
     if rows.size == 0:
         return memory.sum() * 0.0
     assert scenes.cf is not None and scenes.effects is not None     # training sets carry both (load_scenes)
     past, valid = to_tensors(_hide(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], hidden[rows]))
-    with dropout_off(model) if cfg.compare_without_dropout else nullcontext():
-        if cfg.compare_without_dropout:                                      # the factual pass again, without it
+    without_dropout = cfg.compare_without_dropout or memory is None         # None: no factual pass yet
+    with dropout_off(model) if without_dropout else nullcontext():
+        if without_dropout:                                                  # the factual pass again, without it
             memory = model.encode(*factual, only=EGO)[0][:, 0]                # (B, 1, T, d): slot EGO alone
             anchor = model.embedding(memory[:, 0])                            # (B, p)
         else:
@@ -110,8 +122,27 @@ class TrainingObjective(torch.nn.Module):
         super().__init__()
         self.model, self.cfg = model, cfg
 
-    def forward(self, scenes: SceneSet, idx, rng, generator):
+    def forward(self, scenes: SceneSet, idx, rng, generator, sim: SceneSet | None = None, sim_idx=None):
+        """(loss, prediction loss, regulariser, head loss, stats) of one batch; with ``sim`` (sim-to-real)
+        the real batch gives the prediction loss and ``sim_idx`` of ``sim`` the method's part."""
+        if sim is None:
+            return self._batch(scenes, idx, rng, generator, self.cfg.method)
         model, cfg = self.model, self.cfg
+        loss, pred, _, _, stats = self._batch(scenes, idx, rng, generator, "baseline")
+        if cfg.method in ("vanilla", "augment"):
+            causal = self._batch(sim, sim_idx, rng, generator, "baseline" if cfg.method == "vanilla" else "augment")[1]
+            loss = loss + causal
+        else:                                                  # contrastive, ranking: the regulariser alone
+            hidden = late_starts(sim.present[sim_idx].shape, cfg.late_start_prob, rng)
+            factual = to_tensors(_hide(sim.past[sim_idx], hidden))
+            causal = _regulariser(model, cfg, sim, sim_idx, None, hidden, rng, generator, factual)
+            loss = loss + cfg.regulariser_weight * causal
+        return loss, pred, causal, pred * 0.0, stats
+
+    def _batch(self, scenes: SceneSet, idx, rng, generator, method: str):
+        model, cfg = self.model, self.cfg
+        if cfg.size_buckets:                              # scenes of many sizes: no pass over padding slots
+            scenes, idx = scenes.take(idx).trimmed(), np.arange(len(idx))
         hidden = late_starts(scenes.present[idx].shape, cfg.late_start_prob, rng)
         seen = _hide(scenes.past[idx], hidden)
         past, valid = to_tensors(seen)
@@ -127,10 +158,10 @@ class TrainingObjective(torch.nn.Module):
             assert scenes.effects is not None       # run() refuses a training set without labels
             true = torch.from_numpy(scenes.effects[idx].astype(np.float32))
             head = losses.effect_head_loss(out["effects"], true, torch.isfinite(true), cfg.effect_head_log_weight)
-        if cfg.method in ("augment", "counterfactual"):
+        if method in ("augment", "counterfactual"):
             # augment: one scene without a non-causal neighbour; counterfactual: cf_per_scene scenes
             # without any neighbour, causal ones included, so the forecasts learn each removal's effect.
-            if cfg.method == "augment":
+            if method == "augment":
                 rows, agents = _augment_batch(scenes, idx, rng)
             else:
                 rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
@@ -143,13 +174,23 @@ class TrainingObjective(torch.nn.Module):
                 cf_out = model(cf_past, cf_valid)
                 aug, _ = losses.prediction_loss(cf_out, cf_future, cf_target, cfg.ade_fde_weight)
                 pred = (pred + aug) / 2
-                if cfg.method == "counterfactual" and cfg.effect_weight > 0:
+                if method == "counterfactual" and cfg.effect_weight > 0:
                     reg = losses.effect_loss(out["mu"][rows, 0], cf_out["mu"][:, 0], future[rows], cf_future,
                                              cf_target & target[rows])
-        elif cfg.method in ("contrastive", "ranking"):
+        elif method in ("contrastive", "ranking"):
             reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator, (past, valid))
-        weight = cfg.effect_weight if cfg.method == "counterfactual" else cfg.regulariser_weight
+        weight = cfg.effect_weight if method == "counterfactual" else cfg.regulariser_weight
         return pred + weight * reg + cfg.effect_head_weight * head, pred, reg, head, stats
+
+
+def _validate(predictor: Predictor, val: SceneSet, cfg: TrainConfig) -> dict:
+    """Validation metrics: of the ego of val_scenes scenes; with one_scene_per_window, of every complete
+    agent of every window (the benchmark protocol), which has no causal labels to score."""
+    if not cfg.one_scene_per_window:
+        return evaluate(predictor, val, max_scenes=cfg.val_scenes, seed=0, others_only=False)
+    scores = all_agent_scores(predictor, val)
+    return {"scenes": len(val), "scored": scores["agents"], "ade": scores["ade"], "fde": scores["fde"],
+            **{k: None for k in ("ace", "ace_nc", "ace_dc", "ace_ic")}}
 
 
 def _open_log(path: Path, resume: bool):
@@ -169,20 +210,24 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
     torch.set_num_threads(cfg.threads)
     out = Path(out)
     torch.manual_seed(cfg.seed)
-    train = load_scenes(Path(cfg.train_data))
+    train = load_scenes(Path(cfg.train_data), one_per_window=cfg.one_scene_per_window,
+                        max_agents=cfg.max_scene_agents)
     if cfg.max_train_scenes:
         train = train.take(np.arange(min(cfg.max_train_scenes, len(train))))
-    val = load_scenes(Path(cfg.val_data))
+    val = load_scenes(Path(cfg.val_data), one_per_window=cfg.one_scene_per_window)
     if cfg.select_on == "ace" and (val.cf is None or val.effects is None):
         raise DatasetError(f"{cfg.val_data}: no causal labels to select on ACE; use select_on: ade")
-    if cfg.method in ("augment", "counterfactual") and (isinstance(train.cf, PresentRemoval) or (
-            train.cf is not None and not np.isfinite(train.cf[:64, :, :, OBS_FRAMES:]).any())):   # an older convert
+    # The labelled data the method's causal part reads: the simulated batches in sim-to-real, else train.
+    sim = load_scenes(Path(cfg.sim_data)) if cfg.sim_data else None
+    causal, causal_path = (sim, cfg.sim_data) if sim is not None else (train, cfg.train_data)
+    if cfg.method in ("augment", "counterfactual") and (isinstance(causal.cf, PresentRemoval) or (
+            causal.cf is not None and not np.isfinite(causal.cf[:64, :, :, OBS_FRAMES:]).any())):  # an older convert
         # A converted bag's counterfactual scenes have pasts only: nothing for these methods to train on.
-        raise DatasetError(f"{cfg.train_data}: its counterfactual scenes have no futures; method {cfg.method} "
+        raise DatasetError(f"{causal_path}: its counterfactual scenes have no futures; method {cfg.method} "
                            f"needs simulated datasets")
-    if cfg.method != "baseline" and (train.cf is None or train.effects is None):
+    if cfg.method not in ("baseline", "vanilla") and (causal.cf is None or causal.effects is None):
         # A converted bag without ground truth has tracks only: enough for the prediction loss alone.
-        raise DatasetError(f"{cfg.train_data}: no causal labels (a converted bag without ground truth?); "
+        raise DatasetError(f"{causal_path}: no causal labels (a converted bag without ground truth?); "
                            f"method {cfg.method} needs them, baseline does not")
     if cfg.effect_head_weight > 0 and (train.effects is None or train.removal != "present"):
         # The head estimates what happens if a person is gone from now on: present-removal labels.
@@ -221,6 +266,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         start_epoch, best = int(blob["extra"]["epoch"]), dict(blob["extra"]["best"])
     elif rank == 0:
         write_json(out / "config.json", cfg.to_dict())
+    train_sizes = train.sizes() if cfg.size_buckets else None
     objective: torch.nn.Module = TrainingObjective(model, cfg)
     if world > 1:
         objective = torch.nn.parallel.DistributedDataParallel(objective, find_unused_parameters=True)
@@ -231,13 +277,17 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         for epoch in range(start_epoch, cfg.epochs):
             rng = np.random.default_rng([cfg.seed, epoch])
             model.train()
-            chunks = batches(len(train), cfg.batch_size, rng, rank, world)
+            chunks = batches(len(train), cfg.batch_size, rng, rank, world, sizes=train_sizes)
             sums = np.zeros(5)
             t0 = time.time()
             bar = tqdm(chunks, desc=f"{cfg.method} epoch {epoch + 1}/{cfg.epochs}", disable=not progress or rank)
-            for idx in bar:
+            for step, idx in enumerate(bar):
                 rng_batch = np.random.default_rng([cfg.seed, epoch, int(idx[0])])
-                loss, pred, reg, head, stats = objective(train, idx, rng_batch, generator)
+                sim_idx = None if sim is None else rng_batch.choice(len(sim), min(cfg.sim_batch_size, len(sim)),
+                                                                    replace=False)
+                loss, pred, reg, head, stats = objective(train, idx, rng_batch, generator, sim, sim_idx)
+                for group in optimiser.param_groups:
+                    group["lr"] = learning_rate(cfg, epoch + step / len(chunks))
                 optimiser.zero_grad(set_to_none=True)
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
@@ -248,7 +298,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
             if rank != 0:
                 continue
             model.eval()
-            metrics = evaluate(Predictor(model), val, max_scenes=cfg.val_scenes, seed=0, others_only=False)
+            metrics = _validate(Predictor(model), val, cfg)
             model.train()
             n = max(len(chunks), 1)
             row = {"epoch": epoch + 1, "loss": sums[0] / n, "pred_loss": sums[1] / n, "reg_loss": sums[2] / n,
@@ -256,14 +306,14 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
                    "val_fde": metrics["fde"],
                    "val_ace": metrics["ace"], "val_ace_nc": metrics["ace_nc"], "val_ace_dc": metrics["ace_dc"],
                    "val_ace_ic": metrics["ace_ic"], "scenes_per_s": len(chunks) * cfg.batch_size * world / epoch_s,
-                   "epoch_s": epoch_s, "lr": cfg.lr}
+                   "epoch_s": epoch_s, "lr": learning_rate(cfg, epoch + 1)}
             assert log is not None and log_file is not None     # rank 0 opened them
             log.writerow(row)
             log_file.flush()
             value = metrics[cfg.select_on]
             meta = {"method": cfg.method, "epoch": epoch + 1, "train_data": cfg.train_data, "val_data": cfg.val_data,
-                    "train_removal": train.removal, "val_metrics": {k: v for k, v in metrics.items()
-                                                                    if not k.startswith("_")},
+                    "train_removal": train.removal, "sim_data": cfg.sim_data,
+                    "val_metrics": {k: v for k, v in metrics.items() if not k.startswith("_")},
                     "config": cfg.to_dict(), "command": " ".join(["causal-predict"] + sys.argv[1:])}
             if value < best["value"]:
                 best = {"value": value, "epoch": epoch + 1}

@@ -1,0 +1,47 @@
+"""Real pedestrians live: the shipped zara1 sample bag (the whole ETH-UCY zara1 test scene) played with
+`bag play --clock` at 4x into a sim-time predictor node running `ethucy_zara1_ranking` (trained without
+zara1) with effects on; its forecasts beat constant velocity on the same agents."""
+import subprocess
+from pathlib import Path
+
+from sensor_msgs.msg import PointCloud2
+
+from causal_predict_ros.evaluation.online import OnlineScorer
+from causal_predict_ros.io import crowd
+from causal_predict_ros.nodes.common import to_sec
+from ros_probe import ENV, WAIT, NodeProcess, diagnostic
+from test_bag_ros import bag_command
+
+ROOT = Path(__file__).resolve().parents[1]
+BAG = ROOT / "bags" / "zara1_test"
+TOPICS = ("/crowd/tracks", "/crowd/forecasts", "/crowd/causal_effects")
+
+
+def test_zara1_stream_through_the_node_beats_constant_velocity(probe):
+    for topic in TOPICS:
+        probe.listen(topic, PointCloud2)
+        probe.clear(topic)
+    pred = NodeProcess("predictor_node", ENV, model="ethucy_zara1_ranking", use_sim_time=True, effects=True)
+    try:
+        probe.wait_until(lambda: diagnostic(probe, "predictor_node") is not None, "the predictor up")
+        play = subprocess.run(bag_command("play", BAG, "--clock", "--rate", 4), env=ENV, capture_output=True,
+                              text=True, timeout=600)
+        assert play.returncode == 0, play.stderr
+        last = max(to_sec(m.header.stamp) for m in probe.messages("/crowd/tracks"))
+        probe.wait_until(lambda: any(to_sec(m.header.stamp) == last for m in probe.messages("/crowd/forecasts")),
+                         "the forecasts of the last frame", timeout=WAIT)
+    finally:
+        assert pred.stop() == 0
+    scorer = OnlineScorer()
+    tracks = probe.messages("/crowd/tracks")
+    forecasts = probe.messages("/crowd/forecasts")
+    for msg in forecasts:
+        scorer.add_forecasts(to_sec(msg.header.stamp), crowd.read_forecasts(msg))
+    for msg in sorted(tracks, key=lambda m: to_sec(m.header.stamp)):
+        ids, positions, _ = crowd.read_tracks(msg)
+        scorer.add_tracks(to_sec(msg.header.stamp), ids, positions)
+    s = scorer.summary()
+    assert len(tracks) >= 800                      # of the bag's 872 frames (the player waits for its subscribers)
+    assert len(forecasts) >= 0.9 * len(tracks) and s["scored"] >= 1500
+    assert s["ade"] <= 0.85 * s["cv_ade"], s
+    assert len(probe.messages("/crowd/causal_effects")) >= 0.9 * len(forecasts)     # effects with the forecasts

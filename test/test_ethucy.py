@@ -280,4 +280,4 @@ def test_runner_writes_results_skips_finished_runs_and_tabulates(tmp_path, bench
     assert summary["1.0"]["ranking"]["zara1"]["ade"] == pytest.approx(json.loads(results[2].read_text())["test_ade"])
     assert "average" not in summary["1.0"]["ranking"]                  # four folds have no run
     table = experiments.markdown(summary, None)
-    assert "+ Ranking (1 seed)" in table and "paper: + Ranking" in table and "50% of the real" in table
+    assert "+ Ranking (sim-to-real), 1 seed" in table and "paper: + Ranking" in table and "50% of the real" in table

@@ -66,6 +66,7 @@ Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}, {
 - Command: `{meta.get('command')}` (config `configs/ethucy.yaml`: {cfg['epochs']} epochs, cosine learning rate from
   {cfg['lr']:g}, batch {cfg['batch_size']} windows, crowds over {cfg['max_scene_agents']} cut into scenes of an agent and
   its nearest).
+- Data preparation: `causal-predict ethucy prepare --out data/ethucy{' --folds all' if fold == 'all' else ''}` (the benchmark's text files{'' if not cfg.get('sim_data') else '; the simulated scenes: `causal-predict sim generate --scenario open_area --scenes 4000 --seed 0 --out data/sim_open_area_start`'}).
 - Effects: the paper's removal estimator (forecast with and without each agent's history).
 - {metrics}
 

@@ -20,9 +20,11 @@ from ..errors import DatasetError
 from ..files import write_json
 from .folds import FOLDS
 
-METHOD_NAMES = {"baseline": "AutoBots-style baseline (real only)", "vanilla": "+ Vanilla (real + sim prediction)",
-                "augment": "+ Augment (sim, non-causal removals)", "contrastive": "+ Contrast",
-                "ranking": "+ Ranking"}
+METHOD_NAMES = {"baseline": "Baseline: real data only", "vanilla": "+ Vanilla: simulated scenes' prediction loss",
+                "augment": "+ Augment: and their non-causal removals", "contrastive": "+ Contrast (sim-to-real)",
+                "ranking": "+ Ranking (sim-to-real)"}
+PAPER_NAMES = {"baseline": "AutoBots", "vanilla": "+ Vanilla", "augment": "+ Augment", "contrastive": "+ Contrast",
+               "ranking": "+ Ranking"}
 METHOD_ORDER = tuple(METHOD_NAMES)
 
 # The paper's appendix tables (ADE/FDE, metres; AutoBots and its sim-to-real variants), per fraction.
@@ -183,14 +185,14 @@ def markdown(summary: dict, cv: dict | None) -> str:
         for m in METHOD_ORDER:
             if m in methods:
                 seeds = max(len(c["seeds"]) for c in methods[m].values())
-                lines.append(f"| {METHOD_NAMES[m]} ({seeds} seed{'s' if seeds > 1 else ''}) | "
+                lines.append(f"| {METHOD_NAMES[m]}, {seeds} seed{'s' if seeds > 1 else ''} | "
                              + " | ".join(_cell(methods[m].get(c)) for c in cols) + " |\n")
         if cv is not None:
             lines.append("| constant velocity | " + " | ".join(
                 f"{cv[c]['cv_ade']:.3f}/{cv[c]['cv_fde']:.3f}" for c in cols) + " |\n")
         for m, rows in PAPER.get(float(fraction), {}).items():
             avg = np.mean(rows, 0)
-            lines.append(f"| paper: {METHOD_NAMES[m]} | " + " | ".join(f"{a:.3f}/{f:.3f}" for a, f in rows)
+            lines.append(f"| paper: {PAPER_NAMES[m]} | " + " | ".join(f"{a:.3f}/{f:.3f}" for a, f in rows)
                          + f" | {avg[0]:.3f}/{avg[1]:.3f} |\n")
         text.append("".join(lines))
     return "\n".join(text)

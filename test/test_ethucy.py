@@ -251,6 +251,7 @@ def test_sim_to_real_trains_each_method(tmp_path, benchmark, method):
     ({"method": "counterfactual", "sim_data": "x"}, "with sim_data the method must be"),
     ({"max_scene_agents": 1}, "max_scene_agents"),
     ({"lr_schedule": "step"}, "lr_schedule"),
+    ({"select_on": "ace"}, "select_on must be ade"),
 ])
 def test_bad_sim_to_real_settings_are_config_errors(settings, message):
     from causal_predict_ros.errors import ConfigError
@@ -281,3 +282,22 @@ def test_runner_writes_results_skips_finished_runs_and_tabulates(tmp_path, bench
     assert "average" not in summary["1.0"]["ranking"]                  # four folds have no run
     table = experiments.markdown(summary, None)
     assert "+ Ranking (sim-to-real), 1 seed" in table and "paper: + Ranking" in table and "50% of the real" in table
+
+
+def test_a_simulated_batch_without_counterfactuals_adds_exactly_zero():
+    import torch
+
+    from causal_predict_ros.model.autobots import Forecaster, ModelConfig
+    from causal_predict_ros.sim.scene_set import SceneSet
+    from causal_predict_ros.train.config import from_dict
+    from causal_predict_ros.train.loop import _regulariser
+    cfg = from_dict({"method": "ranking", "sim_data": "x", "compare_without_dropout": True})
+    model = Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16)))
+    past = np.full((2, 3, 8, 2), np.nan, np.float32)
+    past[:, 0] = np.arange(8)[:, None] * 0.4                          # the ego alone: nobody to remove
+    lonely = SceneSet(past, np.zeros((2, 3, 12, 2), np.float32), np.array([[True, False, False]] * 2),
+                      np.zeros((2, 3, 3, 20, 2), np.float32), np.zeros((2, 3, 3), np.float32), None, "start")
+    hidden = np.zeros((2, 3, 8), bool)
+    factual = (torch.from_numpy(np.nan_to_num(past)), torch.from_numpy(np.isfinite(past).all(-1)))
+    loss = _regulariser(model, cfg, lonely, np.arange(2), None, hidden, np.random.default_rng(0), None, factual)
+    assert float(loss.detach()) == 0.0 and loss.requires_grad

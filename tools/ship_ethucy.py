@@ -36,7 +36,8 @@ def pick(runs: Path, fold: str, method: str) -> dict:
     return best
 
 
-def card(name: str, model, meta: dict, result: dict | None, cfg: dict, fold: str, cv: dict | None) -> str:
+def card(name: str, model, meta: dict, result: dict | None, cfg: dict, fold: str, cv: dict | None,
+         code: str | None = None) -> str:
     params = sum(p.numel() for p in model.parameters())
     method = cfg["method"]
     sim = (f"; each step also {cfg['sim_batch_size']} simulated scenes of `{cfg['sim_data']}` (open-area ORCA scenes "
@@ -56,7 +57,7 @@ def card(name: str, model, meta: dict, result: dict | None, cfg: dict, fold: str
         metrics = (f"Held-out scene {fold} (the benchmark protocol: {result['test_agents']} pedestrians, one deterministic "
                    f"forecast each): ADE/FDE {result['test_ade']:.3f}/{result['test_fde']:.3f} m{cv_text}. Shipped seed "
                    f"{result['seed']}, the lower validation ADE of the seeds run ({seeds}). Training took "
-                   f"{result['training_s'] / 60:.0f} min ({result['machine']}, commit {result['commit']}).")
+                   f"{result['training_s'] / 60:.0f} min ({result['machine']}, code of commit {code or result['commit']}).")
     return f"""# {name}
 
 Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}, {model.cfg.encoder_layers} encoder and
@@ -74,7 +75,8 @@ Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}, {
 """
 
 
-def ship(run_folder: Path, target: Path, result: dict | None, fold: str, cv: dict | None) -> None:
+def ship(run_folder: Path, target: Path, result: dict | None, fold: str, cv: dict | None,
+         code: str | None = None) -> None:
     model, meta = checkpoint.load(run_folder / "best.pt")
     cfg = meta["config"]
     meta = dict(meta, shipped_from=str(run_folder), effect_estimator="removal", data_terms=TERMS)
@@ -82,7 +84,7 @@ def ship(run_folder: Path, target: Path, result: dict | None, fold: str, cv: dic
         meta["test_metrics"] = {fold: {"ade": result["test_ade"], "fde": result["test_fde"],
                                        "agents": result["test_agents"]}}
     checkpoint.save(target.with_suffix(".pt"), model, meta)
-    target.with_suffix(".md").write_text(card(target.stem, model, meta, result, cfg, fold, cv))
+    target.with_suffix(".md").write_text(card(target.stem, model, meta, result, cfg, fold, cv, code))
     print(f"{target.with_suffix('.pt')}: from {run_folder}")
 
 
@@ -91,6 +93,8 @@ def main() -> None:
     ap.add_argument("--runs", type=Path, required=True, help="the folder `ethucy experiments` wrote")
     ap.add_argument("--all", type=Path, help="the run folder of the model trained on every scene")
     ap.add_argument("--out", type=Path, default=Path("models"))
+    ap.add_argument("--code-commit", help="the commit whose code the runs ran, where result.json's is a working tree's "
+                                          "parent (runs started before their code was committed)")
     ap.add_argument("--baselines", type=Path, default=Path("docs/results/ethucy_baselines.json"),
                     help="`causal-predict ethucy baselines --json` output (constant velocity on the cards)")
     args = ap.parse_args()
@@ -98,7 +102,8 @@ def main() -> None:
     for fold in FOLDS:
         for method in ("ranking", "baseline"):
             result = pick(args.runs, fold, method)
-            ship(Path(result["folder"]), args.out / f"ethucy_{fold}_{method}", result, fold, cv.get(fold))
+            ship(Path(result["folder"]), args.out / f"ethucy_{fold}_{method}", result, fold, cv.get(fold),
+                 args.code_commit)
     if args.all:
         ship(args.all, args.out / "ethucy_all_ranking", None, "all", None)
 

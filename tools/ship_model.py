@@ -95,8 +95,8 @@ the same fixed random 500 of its 2000 scenes for every model; density and narrow
 |---|---|---|---|---|---|---|---|---|
 {rows}
 {effects_table}
-Limits: trained on simulated ORCA crowds only; it has not seen real pedestrians (ETH-UCY transfer
-models come later). Forecasts are deterministic (one mode).
+Limits: trained on simulated ORCA crowds only; it has not seen real pedestrians (for real people: the
+ETH-UCY models, docs/ethucy.md). Forecasts are deterministic (one mode).
 """
     target.with_suffix(".md").write_text(card)
     print(card)

@@ -74,7 +74,7 @@ def run_name(fold: str, method: str, fraction: float, seed: int) -> str:
 
 def _commit() -> str | None:
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+        return subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True,
                               check=True, cwd=Path(__file__).resolve().parent).stdout.strip() or None
     except (OSError, subprocess.CalledProcessError):
         return None

@@ -189,7 +189,8 @@ def load(path: Path, one_per_window: bool = False, max_agents: int | None = None
     """All shards of a dataset folder, concatenated (or one shard file). ``one_per_window``: a windows
     dataset gives one scene per window (its first complete agent the ego) instead of one per complete
     agent; what the prediction loss sees is the same, every agent being a target in its scene.
-    ``max_agents``: see scenes_of_windows."""
+    ``max_agents``: see scenes_of_windows (a cut crowd is not quite the same: an agent at the edge of
+    a cut scene lacks some of its neighbours, and an agent in several scenes is a target in each)."""
     path = Path(path)
     files = [path] if path.is_file() else sorted(path.glob("shard_*.npz"))
     if not files:

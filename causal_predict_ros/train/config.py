@@ -86,6 +86,8 @@ def _check(cfg: TrainConfig) -> TrainConfig:
                                              or not cfg.one_scene_per_window):
         raise ConfigError(f"max_scene_agents must be an integer of at least 2, with one_scene_per_window; "
                           f"got {cfg.max_scene_agents!r}")
+    if cfg.one_scene_per_window and cfg.select_on != "ade":
+        raise ConfigError("one_scene_per_window validates on every agent's ADE: select_on must be ade")
     if cfg.method == "vanilla" and not cfg.sim_data:
         raise ConfigError("method vanilla is sim-to-real: it needs sim_data (a simulated dataset)")
     if cfg.sim_data and cfg.method not in SIM_TO_REAL:

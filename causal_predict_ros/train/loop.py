@@ -75,8 +75,8 @@ def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden,
     ``factual``: the (past, valid) tensors the factual ``memory`` was encoded from (``memory`` None: the
     factual scenes are encoded here, without dropout, as with compare_without_dropout)."""
     rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
-    if rows.size == 0:
-        return memory.sum() * 0.0
+    if rows.size == 0:           # no counterfactual: exactly zero, still part of the graph (DDP)
+        return sum(p.sum() for p in model.parameters()) * 0.0 if memory is None else memory.sum() * 0.0
     assert scenes.cf is not None and scenes.effects is not None     # training sets carry both (load_scenes)
     past, valid = to_tensors(_hide(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], hidden[rows]))
     without_dropout = cfg.compare_without_dropout or memory is None         # None: no factual pass yet

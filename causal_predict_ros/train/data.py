@@ -57,3 +57,18 @@ def counterfactual_batch(scenes: SceneSet, idx: np.ndarray, per_scene: int, rng:
         rows.extend([r] * len(others))
         agents.extend(others.tolist())
     return np.array(rows, dtype=np.int64), np.array(agents, dtype=np.int64)
+
+
+def pack_counterfactuals(n_scenes: int, rows: np.ndarray, embeddings: torch.Tensor, effects: np.ndarray):
+    """The counterfactual embeddings (M, p) of ``counterfactual_batch``'s (rows, ...) per scene:
+    (n_scenes, K, p) embeddings, (n_scenes, K) effects and validity, K the most any scene has."""
+    counts = np.bincount(rows, minlength=n_scenes)
+    K = int(counts.max())
+    slot = np.concatenate([np.arange(c) for c in counts])
+    packed = torch.zeros(n_scenes, K, embeddings.shape[-1])
+    packed[rows, slot] = embeddings
+    eff = torch.zeros(n_scenes, K)
+    eff[rows, slot] = torch.from_numpy(effects.astype(np.float32))
+    valid = torch.zeros(n_scenes, K, dtype=torch.bool)
+    valid[rows, slot] = True
+    return packed, eff, valid

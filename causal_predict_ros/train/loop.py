@@ -28,7 +28,7 @@ from ..sim.prior import prior_effects
 from ..sim.scene_set import PresentRemoval, SceneSet, load_scenes
 from . import losses
 from .config import TrainConfig
-from .data import batches, counterfactual_batch, to_tensors
+from .data import batches, counterfactual_batch, pack_counterfactuals, to_tensors
 
 METRIC_FIELDS = ["epoch", "loss", "pred_loss", "reg_loss", "head_loss", "train_ade", "val_ade", "val_fde", "val_ace",
                  "val_ace_nc", "val_ace_dc", "val_ace_ic", "scenes_per_s", "epoch_s", "lr"]
@@ -88,14 +88,7 @@ def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden,
             anchor = model.embedding(memory[:, 0, EGO])                       # (B, p)
         cf_memory = model.encode(past, valid, only=EGO)[0][:, 0, 0]          # (M, T, d)
         cf_emb = model.embedding(cf_memory)                                   # (M, p)
-    B, K = len(idx), int(np.bincount(rows, minlength=len(idx)).max())
-    slot = np.concatenate([np.arange(c) for c in np.bincount(rows, minlength=len(idx))])
-    packed = torch.zeros(B, K, cf_emb.shape[-1])
-    packed[rows, slot] = cf_emb
-    eff = torch.zeros(B, K)
-    eff[rows, slot] = torch.from_numpy(scenes.effects[idx[rows], EGO, agents].astype(np.float32))
-    valid_k = torch.zeros(B, K, dtype=torch.bool)
-    valid_k[rows, slot] = True
+    packed, eff, valid_k = pack_counterfactuals(len(idx), rows, cf_emb, scenes.effects[idx[rows], EGO, agents])
     if cfg.method == "contrastive":
         return losses.contrastive_loss(anchor, packed, eff, valid_k, cfg.temperature, generator)
     return losses.ranking_loss(anchor, packed, eff, valid_k, cfg.margin, cfg.pair_min_gap, cfg.pair_max_gap,

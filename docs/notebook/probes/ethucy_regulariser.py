@@ -21,7 +21,7 @@ from causal_predict_ros.constants import EGO
 from causal_predict_ros.model import checkpoint
 from causal_predict_ros.sim.scene_set import load_scenes
 from causal_predict_ros.train import losses
-from causal_predict_ros.train.data import counterfactual_batch, to_tensors
+from causal_predict_ros.train.data import counterfactual_batch, pack_counterfactuals, to_tensors
 
 
 def measure(model, scenes, idx, per_scene: int = 0) -> dict:
@@ -32,15 +32,7 @@ def measure(model, scenes, idx, per_scene: int = 0) -> dict:
         past = scenes.cf[idx[rows], agents, :, :8].astype(np.float32)
         cf = torch.cat([model.embedding(model.encode(*to_tensors(past[k:k + 256]), only=EGO)[0][:, 0, 0])
                         for k in range(0, len(rows), 256)])
-    B, counts = len(idx), np.bincount(rows, minlength=len(idx))
-    K = int(counts.max())
-    slot = np.concatenate([np.arange(c) for c in counts])
-    packed = torch.zeros(B, K, cf.shape[-1])
-    packed[rows, slot] = cf
-    eff = torch.zeros(B, K)
-    eff[rows, slot] = torch.from_numpy(scenes.effects[idx[rows], EGO, agents].astype(np.float32))
-    valid = torch.zeros(B, K, dtype=torch.bool)
-    valid[rows, slot] = True
+    packed, eff, valid = pack_counterfactuals(len(idx), rows, cf, scenes.effects[idx[rows], EGO, agents])
     d = losses.cosine_distance(anchor[:, None], packed)
     pairs = losses.ranking_pairs(eff, valid)
     in_order = (d[:, :, None] < d[:, None, :])[pairs]

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 import zipfile
 from contextlib import contextmanager
@@ -25,6 +26,24 @@ def atomic_path(path: Path):
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)
+
+
+@contextmanager
+def atomic_folder(path: Path, error: type[Exception]):
+    """Yield a temporary folder beside ``path``; it becomes ``path`` only if the block succeeds.
+    ``error`` (one line) when ``path`` exists or its folder refuses a new one."""
+    path = Path(path)
+    if path.exists():
+        raise error(f"{path}: already exists")
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    except OSError as e:
+        raise error(f"{path}: cannot write here ({e.strerror})") from None
+    try:
+        yield tmp
+        tmp.rename(path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def write_npz(path: Path, arrays: dict, compress: bool = True) -> None:

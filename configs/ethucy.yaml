@@ -11,7 +11,6 @@ lr_final_ratio: 0.05
 one_scene_per_window: true   # every agent of a window is a target: one pass per window
 size_buckets: true           # batches of similar crowd sizes, padding trimmed (2 to 80 people a window)
 max_scene_agents: 24         # a bigger crowd is trained on as scenes of an agent and its 23 nearest
-val_scenes: 2000             # unused here: one_scene_per_window validates on every agent of val/
 select_on: ade
 # Sim-to-real (every method but baseline): each step also draws sim_batch_size simulated scenes, which
 # carry only the method's part of the loss (the regulariser for contrastive and ranking)

@@ -71,6 +71,12 @@ class Probe:
         with self.lock:
             self.heard[topic].append((time.monotonic(), msg))
 
+    def listen_fresh(self, topics) -> None:
+        """Listen to each (topic, type), forgetting what was heard on it before."""
+        for topic, kind in topics:
+            self.listen(topic, kind)
+            self.clear(topic)
+
     def messages(self, topic: str) -> list:
         with self.lock:
             return [m for _, m in self.heard.get(topic, [])]

@@ -172,9 +172,7 @@ def write_tracks_bag(path, seconds: float, start: float = 1000.0, rate_hz: float
 def test_play_clock_drives_a_sim_time_predictor(probe, tmp_path):
     bag = tmp_path / "walkers"
     stamps = write_tracks_bag(bag, 10.0)
-    for topic, kind in ((TRACKS, PointCloud2), ("/crowd/forecasts", PointCloud2), ("/diagnostics", DiagnosticArray)):
-        probe.listen(topic, kind)
-        probe.clear(topic)
+    probe.listen_fresh(((TRACKS, PointCloud2), ("/crowd/forecasts", PointCloud2), ("/diagnostics", DiagnosticArray)))
     pred = NodeProcess("predictor_node", ENV, model="synthetic_ranking", use_sim_time=True, effects=False)
     try:
         probe.wait_until(lambda: diagnostic(probe, "predictor_node") is not None, "the predictor up")

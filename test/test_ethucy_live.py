@@ -23,9 +23,7 @@ TOPICS = ("/crowd/tracks", "/crowd/forecasts", "/crowd/causal_effects")
 
 
 def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp_path):
-    for topic, kind in ((*((t, PointCloud2) for t in TOPICS), ("/diagnostics", DiagnosticArray))):
-        probe.listen(topic, kind)
-        probe.clear(topic)
+    probe.listen_fresh([*((t, PointCloud2) for t in TOPICS), ("/diagnostics", DiagnosticArray)])
     pred = NodeProcess("predictor_node", ENV, model="ethucy_zara1_ranking", use_sim_time=True, effects=True)
     try:
         probe.wait_until(lambda: diagnostic(probe, "predictor_node") is not None, "the predictor up")

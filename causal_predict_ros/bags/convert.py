@@ -15,9 +15,7 @@ folder that is renamed to the output when everything succeeded.
 from __future__ import annotations
 
 import json
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +23,7 @@ import numpy as np
 from .. import stamps
 from ..constants import NO_LABEL, OBS_FRAMES
 from ..errors import BagError
-from ..files import write_json, write_npz
+from ..files import atomic_folder, write_json, write_npz
 from ..io.crowd import to_sec
 from ..sim.dataset import SHARD_SIZE, shard_name
 from . import bagio, decode, formats
@@ -110,20 +108,13 @@ def convert(bag: Path, out: Path, topic: str | None = None, stride: int = 1, pro
         # Ground truth labels the points of one 0.4 s grid: the windows are laid on that grid.
         phase = next((to_sec(m.header.stamp) for _, _, m in bagio.messages(reader, gt)), None) if gt else None
         total = sum(c.msgcount for c in [track, *gt])
-        try:
-            tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-        except OSError as e:
-            raise BagError(f"{out}: cannot write here ({e.strerror})") from None
-        try:
+        with atomic_folder(out, BagError) as tmp:
             stats = _convert(bag, track, gt, total, phase, tmp, stride, progress)
             stats.update(bag=str(bag), topic=track.topic, format=track.msgtype)
             write_json(tmp / "manifest.json", {"source": "bag", "bag": str(bag), "topic": track.topic,
                                                "format": track.msgtype, "stride": stride, "layout": "windows",
                                                "removal": "present" if stats["labelled"] else None})
             write_json(tmp / "stats.json", stats)
-            tmp.rename(out)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
     return stats
 
 

@@ -115,7 +115,8 @@ class WindowBuilder:
         # histories before the frame changes them, and added once it is accepted.
         newest = history.newest
         before = self._read_until(newest) if newest is not None and self.t0 is not None and (
-            stamp > newest + history.max_gap or stamp < newest) else []
+            stamp > newest + min(history.max_gap, history.forget_after) or stamp < newest - history.reset_jump) \
+            else []
         try:
             self.online.update(stamp, ids, positions)
         except FrameError:

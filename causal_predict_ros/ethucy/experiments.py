@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import DatasetError
 from ..files import write_json
-from .folds import FOLDS
+from .folds import FOLDS, split_name
 
 METHOD_NAMES = {"baseline": "Baseline: real data only", "vanilla": "+ Vanilla: simulated scenes' prediction loss",
                 "augment": "+ Augment: and their non-causal removals", "contrastive": "+ Contrast (sim-to-real)",
@@ -65,7 +65,7 @@ class Grid:
 
 
 def train_folder(data: Path, fold: str, fraction: float) -> Path:
-    return Path(data) / fold / ("train" if fraction >= 1 else f"train_{round(fraction * 100)}")
+    return Path(data) / fold / split_name("train", fraction)
 
 
 def run_name(fold: str, method: str, fraction: float, seed: int) -> str:

@@ -6,15 +6,14 @@ The folder layout is the benchmark's (``<fold>/{train,val,test}/*.txt``, the hel
 """
 from __future__ import annotations
 
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..constants import OBS_FRAMES
 from ..errors import DatasetError
-from ..files import write_json, write_npz
+from ..evaluation.metrics import constant_velocity, displacement
+from ..files import atomic_folder, write_json, write_npz
 from . import windows as win
 from .files import read_scene
 
@@ -60,6 +59,11 @@ def fraction_blocks(n_windows: int, fraction: float, key: str) -> np.ndarray:
     return np.isin(block, chosen)
 
 
+def split_name(split: str, fraction: float = 1.0) -> str:
+    """The folder of a split in ``prepare``'s output: the training windows at a fraction are train_<pct>."""
+    return split if split != "train" or fraction >= 1 else f"train_{round(fraction * 100)}"
+
+
 def split_windows(root: Path, fold: str, split: str, fraction: float = 1.0) -> list[dict]:
     """The protocol's windows of one split (all its files, in file order), at a fraction of training data."""
     if not 0 < fraction <= 1:
@@ -78,13 +82,10 @@ def write_dataset(windows: list[dict], out: Path, source: dict) -> dict:
     from ..bags.convert import pack_shard  # the one windows layout, shared with bag convert
     from ..sim.dataset import SHARD_SIZE, shard_name
     out = Path(out)
-    if out.exists():
-        raise DatasetError(f"{out}: already exists")
     if not windows:
         raise DatasetError(f"{out}: no window to write")
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with atomic_folder(out, DatasetError) as tmp:
         for k in range(0, len(windows), SHARD_SIZE):
             write_npz(tmp / shard_name(k // SHARD_SIZE), pack_shard(windows[k:k + SHARD_SIZE]), compress=False)
         tracks = win.scored_tracks(windows)
@@ -92,9 +93,6 @@ def write_dataset(windows: list[dict], out: Path, source: dict) -> dict:
                  "pedestrians_per_window": float(np.mean([w["present"].sum() for w in windows])), **source}
         write_json(tmp / "manifest.json", {"source": "ethucy", "layout": "windows", "removal": None, **source})
         write_json(tmp / "stats.json", stats)
-        tmp.rename(out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return stats
 
 
@@ -104,20 +102,13 @@ def prepare(root: Path, out: Path, fraction: float = 1.0, folds=FOLDS) -> dict:
     written = {}
     for fold in folds:
         for split in SPLITS if fold != ALL else SPLITS[:2]:
-            name = split if split != "train" or fraction >= 1 else f"train_{round(fraction * 100)}"
-            folder = Path(out) / fold / name
+            folder = Path(out) / fold / split_name(split, fraction)
             if (folder / "stats.json").exists():
                 continue
             windows = split_windows(root, fold, split, fraction if split == "train" else 1.0)
             written[str(folder)] = write_dataset(windows, folder, {"fold": fold, "split": split,
                                                                    "fraction": fraction if split == "train" else 1.0})
     return written
-
-
-def constant_velocity(past: np.ndarray, horizon: int) -> np.ndarray:
-    """(A, horizon, 2): the last observed displacement repeated."""
-    step = past[:, -1] - past[:, -2]
-    return past[:, -1:] + step[:, None] * np.arange(1, horizon + 1)[None, :, None]
 
 
 def baseline_table(root: Path) -> dict:
@@ -129,10 +120,10 @@ def baseline_table(root: Path) -> dict:
         tracks = win.scored_tracks(windows).astype(np.float64)
         past, future = tracks[:, :OBS_FRAMES], tracks[:, OBS_FRAMES:]
         row: dict[str, float] = {"windows": len(windows), "agents": len(tracks)}
-        for name, pred in (("cv", constant_velocity(past, future.shape[1])),
+        for name, pred in (("cv", constant_velocity(past[:, -1], past[:, -2])),
                            ("zero", np.repeat(past[:, -1:], future.shape[1], 1))):
-            err = np.linalg.norm(pred - future, axis=-1)
-            row[f"{name}_ade"], row[f"{name}_fde"] = float(err.mean()), float(err[:, -1].mean())
+            ade, fde = displacement(pred, future)
+            row[f"{name}_ade"], row[f"{name}_fde"] = float(ade.mean()), float(fde.mean())
         rows[fold] = row
     rows["average"] = {k: float(np.mean([rows[f][k] for f in FOLDS])) for k in
                        ("cv_ade", "cv_fde", "zero_ade", "zero_fde")}

@@ -12,7 +12,16 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import CAUSAL_MIN, DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, NON_CAUSAL, NON_CAUSAL_MAX, OBS_FRAMES
+from ..constants import (
+    CAUSAL_MIN,
+    DIRECT_CAUSAL,
+    EGO,
+    INDIRECT_CAUSAL,
+    NON_CAUSAL,
+    NON_CAUSAL_MAX,
+    OBS_FRAMES,
+    PRED_FRAMES,
+)
 from ..sim.scene_set import SceneSet
 
 QUANTILES = 4
@@ -46,6 +55,11 @@ def displacement(forecast: np.ndarray, future: np.ndarray) -> tuple[np.ndarray, 
     """Per-agent ADE and FDE, (..., 12, 2) against (..., 12, 2)."""
     d = np.linalg.norm(forecast - future, axis=-1)
     return d.mean(-1), d[..., -1]
+
+
+def constant_velocity(last: np.ndarray, previous: np.ndarray, horizon: int = PRED_FRAMES) -> np.ndarray:
+    """(..., horizon, 2): the displacement from ``previous`` to ``last`` (..., 2), repeated from ``last``."""
+    return last[..., None, :] + (last - previous)[..., None, :] * np.arange(1, horizon + 1)[:, None]
 
 
 def scene_forecasts(predictor, scenes: SceneSet, idx: np.ndarray, with_effects: bool, chunk: int = 64):
@@ -163,7 +177,7 @@ def all_agent_scores(predictor, scenes: SceneSet, chunk: int = 32) -> dict:
         past, future = scenes.past[idx], scenes.future[idx]
         complete = np.isfinite(past).all((-1, -2)) & np.isfinite(future).all((-1, -2))
         forecast = predictor.forecast(past)
-        errors.append(np.linalg.norm(forecast[complete] - future[complete], axis=-1))
-    err = np.concatenate(errors) if errors else np.zeros((0, 12))
-    return {"agents": int(len(err)), "ade": float(err.mean()) if len(err) else None,
-            "fde": float(err[:, -1].mean()) if len(err) else None}
+        errors.append(displacement(forecast[complete], future[complete]))
+    ade, fde = (np.concatenate(e) for e in zip(*errors)) if errors else (np.zeros(0), np.zeros(0))
+    return {"agents": int(len(ade)), "ade": float(ade.mean()) if len(ade) else None,
+            "fde": float(fde.mean()) if len(fde) else None}

@@ -11,6 +11,7 @@ import numpy as np
 
 from .. import stamps
 from ..constants import DIRECT_CAUSAL, FRAME_DT, INDIRECT_CAUSAL, NON_CAUSAL, PRED_FRAMES
+from .metrics import constant_velocity
 
 MATCH_MS = 51       # a track frame within this of a forecast step's time stands for it
 
@@ -54,7 +55,7 @@ class OnlineScorer:
                         or i not in before or i not in present):
                     continue
                 truth = np.stack([fr[i] for fr in future])
-                cv = present[i] + (present[i] - before[i]) * np.arange(1, PRED_FRAMES + 1)[:, None]
+                cv = constant_velocity(present[i], before[i])
                 for forecast, ade, fde in ((f, self.ade, self.fde), (cv, self.cv_ade, self.cv_fde)):
                     d = np.linalg.norm(forecast - truth, axis=-1)
                     ade.append(d.mean())

@@ -242,11 +242,16 @@ def scenes_of_windows(windows: dict, one_per_window: bool = False, max_agents: i
     return scenes
 
 
+# How each array marks an empty agent slot (NaN for the rest).
+EMPTY = {"present": False, "neighbors": False, "direct": False, "complete": False, "leader": -1, "ids": -1,
+         "category": NO_LABEL}
+
+
 def _take(a: np.ndarray, used: np.ndarray, key: str) -> np.ndarray:
-    """``a`` with the slots not ``used`` (order -1: no agent) emptied as ``_pad_slots`` marks them."""
+    """``a`` with the slots not ``used`` (order -1: no agent) emptied."""
     if used.all():
         return a
-    fill = {"present": False, "ids": -1, "category": NO_LABEL}.get(key, np.nan)
+    fill = EMPTY.get(key, np.nan)
     return np.where(used.reshape(used.shape + (1,) * (a.ndim - used.ndim)), a, np.array(fill, a.dtype))
 
 
@@ -286,7 +291,7 @@ def _pad_slots(key: str, a: np.ndarray, n: int) -> np.ndarray:
     have = a.shape[1]
     if have == n:
         return a
-    fill = {"present": False, "neighbors": False, "direct": False, "leader": -1, "category": NO_LABEL}.get(key, np.nan)
+    fill = EMPTY.get(key, np.nan)
     pad = [(0, 0)] * a.ndim
     pad[1] = (0, n - have)
     for axis in SLOT_AXES.get(key, ()):      # the matrices [s, i, j] are slot x slot

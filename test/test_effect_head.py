@@ -169,3 +169,30 @@ def test_a_head_with_the_prior_needs_it_and_the_predictor_supplies_it():
     out = Predictor(model).predict(h)
     assert np.isfinite(out.effects[~np.eye(5, dtype=bool)]).all()
     np.testing.assert_allclose(Predictor(model).effect_rows(h[None], 2)[0], out.effects[2], atol=1e-6)
+
+
+def test_the_prior_runs_at_the_models_orca_steps_and_can_roll_out_one_guess_for_two():
+    from causal_predict_ros.sim.prior import prior_effects
+    angle = np.linspace(0, 2 * np.pi, 6, endpoint=False) + 0.1
+    inward = -np.c_[np.cos(angle), np.sin(angle)]                 # six walkers heading for one point
+    h = (-4 * inward[:, None] + inward[:, None] * 0.4 * np.arange(8)[None, :, None])[None]
+    fine, coarse = prior_effects(h, 2), prior_effects(h, 2, steps_per_frame=3)
+    assert not np.allclose(fine, coarse) and np.corrcoef(fine.ravel(), coarse.ravel())[0, 1] > 0.8
+    one = prior_effects(h, 2, steps_per_frame=3, rollouts=1)
+    np.testing.assert_array_equal(one[..., 0], coarse[..., 0])
+    np.testing.assert_array_equal(one[..., 1], coarse[..., 0])
+    torch.manual_seed(0)
+    model = Forecaster(ModelConfig.from_dict({**TINY, "effect_head": 32, "effect_prior": 2,
+                                              "effect_prior_steps": 3})).eval()
+    hist, valid, _ = Predictor._tensors(h)
+    with torch.inference_mode():
+        expect = model(hist, valid, with_effects=True, prior=torch.from_numpy(coarse))["effects"][0].numpy()
+    got = Predictor(model).predict(h[0]).effects
+    off = ~np.eye(6, dtype=bool)
+    np.testing.assert_allclose(got[off], expect[off], atol=1e-6)
+
+
+@pytest.mark.parametrize("steps", [0, 41, 2.5, True])
+def test_prior_steps_out_of_range_are_a_config_error(steps):
+    with pytest.raises(ConfigError, match="effect_prior_steps"):
+        ModelConfig.from_dict({**TINY, "effect_head": 32, "effect_prior": 2, "effect_prior_steps": steps})

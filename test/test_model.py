@@ -23,7 +23,8 @@ def _scene(n, seed=0):
 RADII = {"all_pairs": None, "radius": (3.0, 1.5)}
 # The exactness tests also run the shipped models' architecture (one decoder layer).
 NETWORKS = {"all_pairs": {}, "radius": {"social_radius": (3.0, 1.5)},
-            "radius_one_decoder_layer": {"social_radius": (3.0, 1.5), "decoder_layers": 1}}
+            "radius_one_decoder_layer": {"social_radius": (3.0, 1.5), "decoder_layers": 1},
+            "velocity_residual": {"social_radius": (3.0, 1.5), "velocity_residual": True}}
 
 
 @pytest.fixture(scope="module", params=list(RADII))
@@ -249,3 +250,21 @@ def test_retaining_freed_memory_leaves_repeated_removal_passes_unchanged(model_f
         again = p.predict(h)
         np.testing.assert_array_equal(again.forecasts, first.forecasts)
         np.testing.assert_array_equal(again.effects, first.effects)
+
+
+def test_velocity_residual_forecasts_constant_velocity_from_a_silent_decoder():
+    torch.manual_seed(0)
+    model = Forecaster(ModelConfig(social_radius=(3.0, 1.5), velocity_residual=True)).eval()
+    with torch.no_grad():
+        for p in model.head.parameters():
+            p.zero_()                     # the decoder's offsets are 0: what is left is the residual's base
+    h = _scene(5, seed=4)
+    h[2, :5] = np.nan                     # a late start
+    h[3, :7] = np.nan                     # observed once: stands still
+    h[4, 6] = np.nan                      # a missed step: the velocity over the gap
+    expect = []
+    for a in range(5):
+        seen = np.flatnonzero(np.isfinite(h[a, :, 0]))
+        vel = (h[a, seen[-1]] - h[a, seen[-2]]) / (seen[-1] - seen[-2]) if len(seen) > 1 else 0.0
+        expect.append(h[a, seen[-1]] + vel * np.arange(1, 13)[:, None])
+    np.testing.assert_allclose(Predictor(model).predict(h, effects=False).forecasts, np.array(expect), atol=1e-4)

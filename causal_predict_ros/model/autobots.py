@@ -48,6 +48,12 @@ class ModelConfig:
     effect_head: int = 0
     # The effect head also reads this many of the crowd model's rollout guesses (sim/prior.py); 0: none.
     effect_prior: int = 0
+    # ORCA steps a 0.4 s frame of that rollout. The prior is most of an effect pass's cost; a head reads it
+    # as well at coarser steps than it was trained with (docs/notebook/2026-12-20-effect-coverage.md).
+    effect_prior_steps: int = 10
+    # Forecast offsets from constant velocity (the last observed step carried on) instead of from the
+    # last position: on real pedestrians constant velocity is a strong forecast by itself.
+    velocity_residual: bool = False
 
     def __post_init__(self):
         if isinstance(self.effect_head, bool) or not isinstance(self.effect_head, int) or self.effect_head < 0:
@@ -55,6 +61,9 @@ class ModelConfig:
         if self.effect_prior not in (0, 1, 2) or (self.effect_prior and not self.effect_head):
             raise ConfigError(f"effect_prior must be 0, 1 or 2 rollout guesses, and needs an effect head; got "
                               f"{self.effect_prior!r} with effect_head {self.effect_head!r}")
+        if isinstance(self.effect_prior_steps, bool) or not isinstance(self.effect_prior_steps, int) \
+                or not 1 <= self.effect_prior_steps <= 40:
+            raise ConfigError(f"effect_prior_steps must be 1 to 40 ORCA steps a frame, not {self.effect_prior_steps!r}")
         if self.social_radius is not None and len(self.social_radius) != self.encoder_layers:
             raise ConfigError(f"social_radius needs one radius per encoder layer ({self.encoder_layers}), "
                               f"got {list(self.social_radius)}")
@@ -291,9 +300,18 @@ class Forecaster(nn.Module):
             s = slice(only, only + 1)
             origin, rot, pad = origin[:, s], rot[:, s], pad[:, s]
         mu, scale = self.decode(memory, pad)
+        if self.cfg.velocity_residual:
+            agents = slice(None) if only is None else slice(only, only + 1)
+            mu = mu + self.constant_velocity(hist[:, agents], valid[:, agents], rot)[:, None]
         mu_world = frames.to_world(mu, origin[:, None], rot[:, None])
         return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot,
                 "effects": effects}
+
+    @staticmethod
+    def constant_velocity(hist, valid, rot):
+        """(B, N, 12, 2) in each agent's frame: what ``velocity_residual`` adds to the decoder's offsets."""
+        hist = torch.where(valid[..., None], hist, torch.zeros_like(hist))
+        return frames.constant_velocity(hist, valid, rot, PRED)
 
     def pair_effects(self, memory, pairs, valid, prior=None):
         """The effect head's (B, N, N) estimates from the encoding of one variant with every agent and the

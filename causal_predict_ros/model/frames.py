@@ -41,6 +41,21 @@ def agent_frames(hist: torch.Tensor, valid: torch.Tensor):
     return origin, rot
 
 
+def constant_velocity(hist: torch.Tensor, valid: torch.Tensor, rot: torch.Tensor, steps: int) -> torch.Tensor:
+    """(..., steps, 2): each agent's offsets from its last observed position over the next ``steps`` frames
+    at its last observed velocity (between its last two observed steps), in its own frame (``rot``); 0
+    for an agent observed once."""
+    T = hist.shape[-2]
+    last = last_valid(valid)
+    idx = torch.arange(T, device=hist.device).expand_as(valid)
+    prev = torch.where(valid & (idx < last[..., None]), idx, torch.full_like(idx, -1)).amax(-1)
+    at = torch.gather(hist, -2, torch.stack([prev.clamp(min=0), last], -1)[..., None].expand(*last.shape, 2, 2))
+    gap = (last - prev).clamp(min=1).to(hist.dtype)
+    vel = torch.where((prev >= 0)[..., None], (at[..., 1, :] - at[..., 0, :]) / gap[..., None], 0.0)
+    ahead = torch.arange(1, steps + 1, dtype=hist.dtype, device=hist.device)[:, None] * vel[..., None, :]
+    return torch.einsum("...ab,...kb->...ka", rot, ahead)
+
+
 def to_local(points: torch.Tensor, origin: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
     """World points (..., K, 2) into the frames (origin (..., 2), rot (..., 2, 2))."""
     return torch.einsum("...ab,...kb->...ka", rot, points - origin[..., None, :])

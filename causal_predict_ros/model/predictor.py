@@ -153,8 +153,9 @@ class Predictor:
         the anchor, effects (B, N, N), the validity mask and the anchor (``_tensors``). An agent never
         observed has no history to remove: like the removal estimate, its effect is exactly 0."""
         hist, valid, anchor = self._tensors(h)
-        guesses = self.model.cfg.effect_prior
-        prior = torch.from_numpy(prior_effects(h, guesses)) if guesses else None
+        cfg = self.model.cfg
+        prior = (torch.from_numpy(prior_effects(h, cfg.effect_prior, cfg.effect_prior_steps))
+                 if cfg.effect_prior else None)
         with torch.inference_mode():
             out = self.model(hist, valid, with_effects=True, prior=prior)
         return out["mu"][:, 0], torch.where(valid.any(-1)[:, None], out["effects"], 0.0), valid, anchor

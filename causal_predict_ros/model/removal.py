@@ -74,6 +74,8 @@ def removal_effects(model: Forecaster, hist: torch.Tensor, valid: torch.Tensor, 
     effects = torch.zeros(N, N, dtype=x0.dtype, device=dev)
     cf = v > 0
     effects[i[cf], v[cf] - 1] = (mu_rows[cf] - mu[i[cf]]).norm(dim=-1).mean(-1)
+    if model.cfg.velocity_residual:
+        mu = mu + model.constant_velocity(hist, valid, rot)[0]
     mu_world = frames.to_world(mu, origin[0], rot[0])
     return mu_world, effects
 

@@ -5,9 +5,12 @@ Goals, leaders and who saw whom are not observed, so each agent is placed at its
 position with its last observed velocity and heads for a point GOAL_AHEAD metres on along its observed
 displacement (first to last observed step: an agent swerving now still shows where it was going). The
 crowd is then rolled out PRED_FRAMES frames with and without each agent, by the rule the ground truth
-uses (labels.present_removal), with coarser ORCA steps than the simulator's own (they cost half as
-much and the guess was no worse: AUC 0.912 against 0.904 at full resolution on a present test set,
-docs/notebook/2026-12-15-effect-head.md).
+uses (labels.present_removal), with coarser ORCA steps than the simulator's own: the cost falls in
+proportion and the guess is no worse (AUC 0.912 at 10 steps a frame against 0.904 at the simulator's 20
+on a present test set, docs/notebook/2026-12-15-effect-head.md). A model sets its own resolution
+(ModelConfig.effect_prior_steps); the head trained at 10 reads a prior at 5 as well
+(docs/notebook/2026-12-20-effect-coverage.md). ``rollouts`` 1 for two guesses copies the first into the
+second (half the cost; measured there too, and not taken).
 """
 from __future__ import annotations
 
@@ -19,8 +22,11 @@ from .labels import present_removal
 from .params import SimParams
 
 GOAL_AHEAD = 10.0        # m
-STEPS_PER_FRAME = 10     # ORCA steps per 0.4 s frame (the simulator takes 20)
-PARAMS = SimParams(dt=FRAME_DT / STEPS_PER_FRAME, steps_per_frame=STEPS_PER_FRAME)
+STEPS_PER_FRAME = 10     # ORCA steps per 0.4 s frame by default (the simulator takes 20)
+
+
+def params(steps_per_frame: int = STEPS_PER_FRAME, max_neighbors: int = SimParams.max_neighbors) -> SimParams:
+    return SimParams(dt=FRAME_DT / steps_per_frame, steps_per_frame=steps_per_frame, max_neighbors=max_neighbors)
 
 
 def _ahead(pos: np.ndarray, direction: np.ndarray) -> np.ndarray:
@@ -28,7 +34,8 @@ def _ahead(pos: np.ndarray, direction: np.ndarray) -> np.ndarray:
     return pos + np.where(length > 1e-3, direction / np.maximum(length, 1e-9) * GOAL_AHEAD, 0.0)
 
 
-def prior_effects(history: np.ndarray, guesses: int = 1) -> np.ndarray:
+def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = STEPS_PER_FRAME,
+                  max_neighbors: int = SimParams.max_neighbors, rollouts: int | None = None) -> np.ndarray:
     """(B, N, N, guesses) float32 [b, i, j, g]: the rollout's effect of removing j on i, for histories
     (B, N, T, 2) (NaN where unobserved); guess 0 heads for a goal along the observed displacement,
     guess 1 (with ``guesses`` 2) along the last velocity. 0 on the diagonal and wherever i or j has no
@@ -44,9 +51,11 @@ def prior_effects(history: np.ndarray, guesses: int = 1) -> np.ndarray:
     vel = np.where(both[..., None], np.nan_to_num(h[:, :, -1] - h[:, :, -2]) / FRAME_DT, 0.0)
     first = np.argmax(valid, axis=-1)                                 # the earliest observed step
     heading = pos - np.take_along_axis(np.nan_to_num(h), first[..., None, None], 2)[:, :, 0]
-    goals = [_ahead(pos, heading), _ahead(pos, vel)][:guesses]
+    run = guesses if rollouts is None else rollouts
+    goals = [_ahead(pos, heading), _ahead(pos, vel)][:run]
     # Every guess in one batch of scenes: one rollout call.
-    crowd = Crowd.from_arrays(np.tile(pos, (guesses, 1, 1)), np.tile(vel, (guesses, 1, 1)),
-                              np.concatenate(goals), np.tile(present, (guesses, 1)))
-    effects = present_removal(crowd, PRED_FRAMES, PARAMS)[3]            # (guesses * B, N, N)
-    return np.nan_to_num(effects).reshape(guesses, B, N, N).transpose(1, 2, 3, 0).astype(np.float32)
+    crowd = Crowd.from_arrays(np.tile(pos, (run, 1, 1)), np.tile(vel, (run, 1, 1)),
+                              np.concatenate(goals), np.tile(present, (run, 1)))
+    effects = present_removal(crowd, PRED_FRAMES, params(steps_per_frame, max_neighbors))[3]   # (run * B, N, N)
+    effects = np.nan_to_num(effects).reshape(run, B, N, N).transpose(1, 2, 3, 0).astype(np.float32)
+    return effects[..., np.minimum(np.arange(guesses), run - 1)]

@@ -1,0 +1,55 @@
+"""Cost of the effect head's pass (and of its rollout prior alone) on the live density crowd, at the prior's
+ORCA steps a frame, against forecasts alone: 37 agents, ten pasts one frame apart after a 30 s warm-up,
+one torch and one numba thread (what the node's effects process runs), medians.
+
+    .venv/bin/python docs/notebook/probes/effect_pass_cost.py [--model synthetic_effect_head]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numba
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from prior_steps import density_histories  # noqa: E402
+
+from causal_predict_ros import Predictor  # noqa: E402
+from causal_predict_ros.sim import prior  # noqa: E402
+
+
+def median_ms(fn, items) -> float:
+    fn(items[0])
+    t = []
+    for x in items:
+        t0 = time.perf_counter()
+        fn(x)
+        t.append(time.perf_counter() - t0)
+    return float(np.median(t) * 1e3)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--model", default="synthetic_effect_head")
+    args = ap.parse_args()
+    numba.set_num_threads(1)
+    torch.set_num_threads(1)
+    histories = density_histories()
+    predictor = Predictor.load(args.model, threads=1)
+    trained = predictor.model.cfg
+    for steps in (10, 5, 3):
+        predictor.model.cfg = replace(trained, effect_prior_steps=steps)
+        p = median_ms(lambda h, s=steps: prior.prior_effects(h[None], trained.effect_prior, s), histories)
+        full = median_ms(lambda h: predictor.predict(h, effects=True), histories)
+        print(f"{steps} steps a frame: prior {p:.0f} ms, forecasts and effects {full:.0f} ms")
+    print(f"forecasts alone {median_ms(lambda h: predictor.predict(h, effects=False), histories):.0f} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -138,6 +138,17 @@ def test_training_the_head_from_a_model_without_one(tmp_path, data):
     assert r.returncode == 2 and "effect head" in r.stderr and not (tmp_path / "no.json").exists()
 
 
+def test_a_head_with_a_coarse_prior_starts_from_a_model_without_one(tmp_path, data):
+    plain = tmp_path / "plain.pt"
+    checkpoint.save(plain, _model(0))
+    model = {**TINY, "effect_head": 32, "effect_prior": 1, "effect_prior_steps": 3}
+    r = _train(tmp_path, data, "coarse", init=str(plain), lr=1e-12, effect_head_weight=100.0, model=model)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert checkpoint.load(tmp_path / "coarse" / "last.pt")[0].cfg.effect_prior_steps == 3
+    r = _train(tmp_path, data, "other", init=str(plain), model={**model, "ff": 48}, effect_head_weight=100.0)
+    assert r.returncode == 2 and "different model config" in r.stderr
+
+
 def test_head_training_needs_a_head_and_present_labels(tmp_path, data):
     with pytest.raises(ConfigError, match="needs a model with an effect head"):
         train_config.from_dict({"effect_head_weight": 1.0})

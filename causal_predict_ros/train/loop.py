@@ -232,7 +232,9 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         init_model, _ = checkpoint.load(Path(cfg.init))
         # A model without an effect head may start one that has it: the head then starts untrained.
         headless = not init_model.cfg.effect_head
-        same = init_model.cfg == (replace(cfg.model, effect_head=0, effect_prior=0) if headless else cfg.model)
+        # The prior's ORCA resolution is no weight: a head trained at one may go on at another.
+        target = replace(cfg.model, effect_prior_steps=init_model.cfg.effect_prior_steps)
+        same = init_model.cfg == (replace(target, effect_head=0, effect_prior=0) if headless else target)
         if not same:
             raise ConfigError(f"init checkpoint {cfg.init} has a different model config than this run")
         model.load_state_dict(init_model.state_dict(), strict=not headless or not cfg.model.effect_head)

@@ -145,6 +145,12 @@ def test_a_head_with_a_coarse_prior_starts_from_a_model_without_one(tmp_path, da
     r = _train(tmp_path, data, "coarse", init=str(plain), lr=1e-12, effect_head_weight=100.0, model=model)
     assert r.returncode == 0, r.stderr[-2000:]
     assert checkpoint.load(tmp_path / "coarse" / "last.pt")[0].cfg.effect_prior_steps == 3
+    # A head trained at one resolution goes on at another: the steps are no weight.
+    fine = tmp_path / "fine.pt"
+    torch.manual_seed(0)
+    checkpoint.save(fine, Forecaster(ModelConfig.from_dict({**model, "effect_prior_steps": 10})))
+    r = _train(tmp_path, data, "on", init=str(fine), lr=1e-12, effect_head_weight=100.0, model=model)
+    assert r.returncode == 0, r.stderr[-2000:]
     r = _train(tmp_path, data, "other", init=str(plain), model={**model, "ff": 48}, effect_head_weight=100.0)
     assert r.returncode == 2 and "different model config" in r.stderr
 
@@ -192,6 +198,9 @@ def test_the_prior_runs_at_the_models_orca_steps_and_can_roll_out_one_guess_for_
     one = prior_effects(h, 2, steps_per_frame=3, rollouts=1)
     np.testing.assert_array_equal(one[..., 0], coarse[..., 0])
     np.testing.assert_array_equal(one[..., 1], coarse[..., 0])
+    for bad in (0, 3):
+        with pytest.raises(ValueError, match="rollouts must be 1 to guesses"):
+            prior_effects(h, 2, rollouts=bad)
     torch.manual_seed(0)
     model = Forecaster(ModelConfig.from_dict({**TINY, "effect_head": 32, "effect_prior": 2,
                                               "effect_prior_steps": 3})).eval()

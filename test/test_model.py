@@ -268,3 +268,21 @@ def test_velocity_residual_forecasts_constant_velocity_from_a_silent_decoder():
         vel = (h[a, seen[-1]] - h[a, seen[-2]]) / (seen[-1] - seen[-2]) if len(seen) > 1 else 0.0
         expect.append(h[a, seen[-1]] + vel * np.arange(1, 13)[:, None])
     np.testing.assert_allclose(Predictor(model).predict(h, effects=False).forecasts, np.array(expect), atol=1e-4)
+
+
+def test_velocity_residual_forecasting_one_agent_equals_its_row_of_all():
+    torch.manual_seed(2)
+    model = Forecaster(ModelConfig(social_radius=(3.0, 1.5), velocity_residual=True)).eval()
+    h = np.stack([_scene(5, seed=5), _scene(5, seed=6)])
+    h[0, 1, :4] = np.nan
+    full = Predictor(model).forecast(h)
+    for k in range(5):
+        np.testing.assert_allclose(Predictor(model).forecast(h, agent=k), full[:, k], atol=1e-5)
+
+
+@pytest.mark.parametrize("bad, message", [({"velocity_residual": "false"}, "velocity_residual"),
+                                          ({"effect_prior_steps": 5}, "needs a rollout prior")])
+def test_model_options_that_would_be_ignored_are_config_errors(bad, message):
+    from causal_predict_ros.errors import ConfigError
+    with pytest.raises(ConfigError, match=message):
+        ModelConfig.from_dict(bad)

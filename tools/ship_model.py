@@ -20,7 +20,8 @@ def estimator_lines(model, targets: Path | None, shipped_as: str) -> tuple[str, 
     """The card's lines on how the model estimates effects, its scorecard table, and that scorecard."""
     if model.cfg.effect_head:
         prior = (f", reading {model.cfg.effect_prior} rollout guess{'es' if model.cfg.effect_prior > 1 else ''} of "
-                 f"the crowd model (`sim/prior.py`)" if model.cfg.effect_prior else "")
+                 f"the crowd model (`sim/prior.py`) rolled out at {model.cfg.effect_prior_steps} ORCA steps a frame"
+                 if model.cfg.effect_prior else "")
         how = (f"- Effects: its learned effect head (width {model.cfg.effect_head}{prior}), trained against the "
                f"simulator's present-removal labels; `Predictor.predict` and the predictor node use it unless told "
                f"otherwise. The paper's removal estimator stays available (`estimator=\"removal\"`, node parameter "

@@ -64,6 +64,11 @@ class ModelConfig:
         if isinstance(self.effect_prior_steps, bool) or not isinstance(self.effect_prior_steps, int) \
                 or not 1 <= self.effect_prior_steps <= 40:
             raise ConfigError(f"effect_prior_steps must be 1 to 40 ORCA steps a frame, not {self.effect_prior_steps!r}")
+        if self.effect_prior_steps != ModelConfig.effect_prior_steps and not self.effect_prior:
+            raise ConfigError(f"effect_prior_steps {self.effect_prior_steps} needs a rollout prior "
+                              f"(effect_prior 1 or 2)")
+        if not isinstance(self.velocity_residual, bool):
+            raise ConfigError(f"velocity_residual must be true or false, not {self.velocity_residual!r}")
         if self.social_radius is not None and len(self.social_radius) != self.encoder_layers:
             raise ConfigError(f"social_radius needs one radius per encoder layer ({self.encoder_layers}), "
                               f"got {list(self.social_radius)}")
@@ -296,13 +301,14 @@ class Forecaster(nn.Module):
         inputs = self.inputs(hist, valid)
         memory, origin, rot, pad = self._encoded(inputs, valid, keep, only)
         effects = self.pair_effects(memory, inputs[-1], valid, prior) if with_effects else None
+        decoded_hist, decoded_valid = hist, valid
         if only is not None:
             s = slice(only, only + 1)
             origin, rot, pad = origin[:, s], rot[:, s], pad[:, s]
+            decoded_hist, decoded_valid = hist[:, s], valid[:, s]
         mu, scale = self.decode(memory, pad)
         if self.cfg.velocity_residual:
-            agents = slice(None) if only is None else slice(only, only + 1)
-            mu = mu + self.constant_velocity(hist[:, agents], valid[:, agents], rot)[:, None]
+            mu = mu + self.constant_velocity(decoded_hist, decoded_valid, rot)[:, None]
         mu_world = frames.to_world(mu, origin[:, None], rot[:, None])
         return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot,
                 "effects": effects}

@@ -17,20 +17,27 @@ def last_valid(valid: torch.Tensor) -> torch.Tensor:
     return torch.where(valid, idx, torch.zeros_like(idx)).amax(-1)
 
 
+def last_two(valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Indices of the last valid step and of the valid step before it (-1 where none), along the last axis."""
+    T = valid.shape[-1]
+    last = last_valid(valid)
+    idx = torch.arange(T, device=valid.device).expand_as(valid)
+    prev = torch.where(valid & (idx < last[..., None]), idx, torch.full_like(idx, -1)).amax(-1)
+    return last, prev
+
+
+def _at(hist: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    return torch.gather(hist, -2, index.clamp(min=0)[..., None, None].expand(*index.shape, 1, 2)).squeeze(-2)
+
+
 def agent_frames(hist: torch.Tensor, valid: torch.Tensor):
     """Origins (..., 2) and rotations (..., 2, 2) mapping world offsets into each agent's frame.
 
     hist (..., T, 2) world positions (anything where invalid), valid (..., T) bool.
     """
-    T = hist.shape[-2]
-    last = last_valid(valid)
-    origin = torch.gather(hist, -2, last[..., None, None].expand(*last.shape, 1, 2)).squeeze(-2)
-    # The previous valid step before the last one, for the heading.
-    idx = torch.arange(T, device=hist.device).expand_as(valid)
-    before = valid & (idx < last[..., None])
-    prev = torch.where(before, idx, torch.full_like(idx, -1)).amax(-1)
-    prev_pos = torch.gather(hist, -2, prev.clamp(min=0)[..., None, None].expand(*prev.shape, 1, 2)).squeeze(-2)
-    step = origin - prev_pos
+    last, prev = last_two(valid)           # the previous valid step gives the heading
+    origin = _at(hist, last)
+    step = origin - _at(hist, prev)
     length = step.norm(dim=-1)
     has_heading = (prev >= 0) & (length > MIN_STEP)
     unit = torch.where(has_heading[..., None], step / length.clamp(min=MIN_STEP)[..., None],
@@ -43,15 +50,12 @@ def agent_frames(hist: torch.Tensor, valid: torch.Tensor):
 
 def constant_velocity(hist: torch.Tensor, valid: torch.Tensor, rot: torch.Tensor, steps: int) -> torch.Tensor:
     """(..., steps, 2): each agent's offsets from its last observed position over the next ``steps`` frames
-    at its last observed velocity (between its last two observed steps), in its own frame (``rot``); 0
-    for an agent observed once."""
-    T = hist.shape[-2]
-    last = last_valid(valid)
-    idx = torch.arange(T, device=hist.device).expand_as(valid)
-    prev = torch.where(valid & (idx < last[..., None]), idx, torch.full_like(idx, -1)).amax(-1)
-    at = torch.gather(hist, -2, torch.stack([prev.clamp(min=0), last], -1)[..., None].expand(*last.shape, 2, 2))
+    at its last observed velocity, in its own frame (``rot``); 0 for an agent observed once. Across a
+    missed step the velocity is the displacement over the gap divided by its length (the world-frame
+    baseline, evaluation.metrics.constant_velocity, takes the last two frames as given)."""
+    last, prev = last_two(valid)
     gap = (last - prev).clamp(min=1).to(hist.dtype)
-    vel = torch.where((prev >= 0)[..., None], (at[..., 1, :] - at[..., 0, :]) / gap[..., None], 0.0)
+    vel = torch.where((prev >= 0)[..., None], (_at(hist, last) - _at(hist, prev)) / gap[..., None], 0.0)
     ahead = torch.arange(1, steps + 1, dtype=hist.dtype, device=hist.device)[:, None] * vel[..., None, :]
     return torch.einsum("...ab,...kb->...ka", rot, ahead)
 

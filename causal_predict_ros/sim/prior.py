@@ -39,7 +39,12 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
     """(B, N, N, guesses) float32 [b, i, j, g]: the rollout's effect of removing j on i, for histories
     (B, N, T, 2) (NaN where unobserved); guess 0 heads for a goal along the observed displacement,
     guess 1 (with ``guesses`` 2) along the last velocity. 0 on the diagonal and wherever i or j has no
-    last observation."""
+    last observation. ``steps_per_frame`` and ``max_neighbors``: the rollout's ORCA resolution and
+    neighbour count; ``rollouts``: how many of the guesses are rolled out (1 to ``guesses``, default
+    all), the rest copying the last one rolled out."""
+    run = guesses if rollouts is None else rollouts
+    if not 1 <= run <= guesses:
+        raise ValueError(f"rollouts must be 1 to guesses ({guesses}), not {rollouts!r}")
     h = np.asarray(history, np.float64)
     B, N = h.shape[:2]
     valid = np.all(np.isfinite(h), axis=-1)                          # (B, N, T)
@@ -51,7 +56,6 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
     vel = np.where(both[..., None], np.nan_to_num(h[:, :, -1] - h[:, :, -2]) / FRAME_DT, 0.0)
     first = np.argmax(valid, axis=-1)                                 # the earliest observed step
     heading = pos - np.take_along_axis(np.nan_to_num(h), first[..., None, None], 2)[:, :, 0]
-    run = guesses if rollouts is None else rollouts
     goals = [_ahead(pos, heading), _ahead(pos, vel)][:run]
     # Every guess in one batch of scenes: one rollout call.
     crowd = Crowd.from_arrays(np.tile(pos, (run, 1, 1)), np.tile(vel, (run, 1, 1)),

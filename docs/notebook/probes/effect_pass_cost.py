@@ -8,30 +8,18 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
 import numba
-import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from prior_steps import density_histories  # noqa: E402
+from prior_steps import density_histories, median_ms  # noqa: E402
 
 from causal_predict_ros import Predictor  # noqa: E402
 from causal_predict_ros.sim import prior  # noqa: E402
-
-
-def median_ms(fn, items) -> float:
-    fn(items[0])
-    t = []
-    for x in items:
-        t0 = time.perf_counter()
-        fn(x)
-        t.append(time.perf_counter() - t0)
-    return float(np.median(t) * 1e3)
 
 
 def main() -> None:

@@ -44,14 +44,19 @@ def density_histories(n: int = 10) -> list[np.ndarray]:
     return [h[np.isfinite(h[:, -1, 0])] for h in hs]
 
 
-def prior_ms(histories, **kw) -> float:
-    prior.prior_effects(histories[0][None], 2, **kw)
+def median_ms(fn, items) -> float:
+    """Median milliseconds of fn over items, after one warm-up call (numba's compile, torch's first pass)."""
+    fn(items[0])
     t = []
-    for h in histories:
+    for x in items:
         t0 = time.perf_counter()
-        prior.prior_effects(h[None], 2, **kw)
+        fn(x)
         t.append(time.perf_counter() - t0)
     return float(np.median(t) * 1e3)
+
+
+def prior_ms(histories, **kw) -> float:
+    return median_ms(lambda h: prior.prior_effects(h[None], 2, **kw), histories)
 
 
 def main() -> None:

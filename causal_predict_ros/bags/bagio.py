@@ -8,9 +8,7 @@ so an interrupted write leaves nothing behind.
 from __future__ import annotations
 
 import os
-import shutil
 import sys
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from functools import cache
@@ -25,6 +23,7 @@ from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typest
 from rosbags.typesys.base import Nodetype
 
 from ..errors import BagError
+from ..files import atomic_folder
 from ..io import table
 
 TRACKS_TOPIC = "/crowd/tracks"
@@ -98,28 +97,25 @@ def check_types(reader: AnyReader, connections) -> None:
 @contextmanager
 def write_bag(path, storage: str = "mcap") -> Iterator[Writer]:
     """A Writer for a new bag at ``path``, filled in a temporary folder beside it and renamed to ``path``
-    when the block succeeds; BagError when ``path`` exists or cannot be written."""
-    path = Path(path)
-    if path.exists():
-        raise BagError(f"{path}: already exists")
+    when the block succeeds (files.atomic_folder); BagError when ``path`` exists or cannot be written."""
     if storage not in STORAGES:
         raise BagError(f"storage must be one of {', '.join(STORAGES)}, not {storage!r}")
-    try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
-    except OSError as e:
-        raise BagError(f"{path}: cannot write here ({e.strerror})") from None
-    try:
-        writer = Writer(tmp / "bag", version=9, storage_plugin=STORAGES[storage])
-        writer.open()
+    path = Path(path)
+    with atomic_folder(path, BagError) as tmp:
+        # rosbags writes into a folder it creates itself: a subfolder, whose files then move up.
+        inner = tmp / "bag"
         try:
-            yield writer
-        finally:
-            writer.close()
-        (tmp / "bag").rename(path)
-    except WriterError as e:
-        raise BagError(f"{path}: {_first_line(e)}") from None
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+            writer = Writer(inner, version=9, storage_plugin=STORAGES[storage])
+            writer.open()
+            try:
+                yield writer
+            finally:
+                writer.close()
+        except WriterError as e:
+            raise BagError(f"{path}: {_first_line(e)}") from None
+        for f in inner.iterdir():
+            f.rename(tmp / f.name)
+        inner.rmdir()
 
 
 def cloud_cdr(schema, columns: dict, stamp_ns: int, frame_id: str = "map") -> bytes:

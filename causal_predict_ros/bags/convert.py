@@ -25,7 +25,7 @@ from ..constants import NO_LABEL, OBS_FRAMES
 from ..errors import BagError
 from ..files import atomic_folder, write_json, write_npz
 from ..io.crowd import to_sec
-from ..sim.dataset import SHARD_SIZE, shard_name
+from ..sim.dataset import EMPTY, SHARD_SIZE, shard_name
 from . import bagio, decode, formats
 from .windows import Window, WindowBuilder
 
@@ -71,8 +71,9 @@ def window_arrays(window: Window, truth: dict | None) -> dict:
 
 
 # How each array of a window marks an empty slot, and how many of its leading axes are agent slots.
-FILLS = {"stamp": (np.nan, 0), "trajectories": (np.nan, 1), "present": (False, 1), "complete": (False, 1),
-         "ids": (-1, 1), "effects": (np.nan, 2), "category": (NO_LABEL, 2)}
+# A shard key's slot axes; its empty-slot mark is the datasets' own (sim.dataset.EMPTY, NaN if not listed).
+SLOT_AXES = {"stamp": 0, "trajectories": 1, "present": 1, "complete": 1, "ids": 1, "effects": 2, "category": 2}
+FILLS = {key: (EMPTY.get(key, np.nan), axes) for key, axes in SLOT_AXES.items()}
 
 
 def pack_shard(windows: list[dict]) -> dict:

@@ -216,3 +216,34 @@ def test_the_prior_runs_at_the_models_orca_steps_and_can_roll_out_one_guess_for_
 def test_prior_steps_out_of_range_are_a_config_error(steps):
     with pytest.raises(ConfigError, match="effect_prior_steps"):
         ModelConfig.from_dict({**TINY, "effect_head": 32, "effect_prior": 2, "effect_prior_steps": steps})
+
+
+def test_a_given_prior_is_the_one_read_and_the_staged_pass_equals_predict():
+    """predict(prior=rollout_prior(h)) is predict(h); forecasts then the head on the same encoding (the
+    node's order) give exactly predict's numbers; another prior changes the effects, not the forecasts."""
+    torch.manual_seed(0)
+    model = Forecaster(ModelConfig.from_dict({**TINY, "effect_head": 32, "effect_prior": 2})).eval()
+    predictor = Predictor(model)
+    h = _scene(6)
+    h[4, :5] = np.nan                                        # a late start
+    want = predictor.predict(h)
+    prior = predictor.rollout_prior(h)
+    assert prior.shape == (6, 6, 2)
+    given = predictor.predict(h, prior=prior)
+    np.testing.assert_array_equal(given.effects, want.effects)
+    forecast, encoded = predictor.forecast_encoded(h)
+    np.testing.assert_array_equal(forecast.forecasts, want.forecasts)
+    np.testing.assert_array_equal(predictor.head_effects(encoded, prior), want.effects)
+    other = predictor.predict(h, prior=prior * 0.0)
+    np.testing.assert_array_equal(other.forecasts, want.forecasts)
+    assert not np.allclose(np.nan_to_num(other.effects), np.nan_to_num(want.effects))
+    for bad, message in ((prior[:5, :5], r"prior must have shape \(6, 6, 2\)"), (-prior - 1, "finite and >= 0"),
+                         (np.full_like(prior, np.nan), "finite and >= 0")):
+        with pytest.raises(ValueError, match=message):
+            predictor.predict(h, prior=bad)
+    removal = Predictor(model, estimator="removal")
+    with pytest.raises(ValueError, match="read only by the head estimator"):
+        removal.predict(h, prior=prior)
+    with pytest.raises(ValueError, match="needs the head estimator"):
+        removal.forecast_encoded(h)
+    assert Predictor(_model()).rollout_prior(h) is None       # a head without a prior

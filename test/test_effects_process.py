@@ -27,7 +27,7 @@ def test_child_computes_what_the_predictor_computes_and_ends_on_close():
 
 
 def test_a_model_the_child_cannot_load_is_one_clear_error(tmp_path):
-    with pytest.raises(EffectsProcessError, match="could not load the model"):
+    with pytest.raises(EffectsProcessError, match="effects process could not start: ModelLoadError"):
         EffectsProcess(tmp_path / "missing.pt")
 
 
@@ -59,3 +59,18 @@ def test_the_child_runs_the_estimator_it_is_given(estimator):
     other = Predictor.load("synthetic_effect_head", estimator={"head": "removal", "removal": "head"}[estimator])
     np.testing.assert_allclose(got, want, atol=1e-6)
     assert not np.allclose(np.nan_to_num(got), np.nan_to_num(other.predict(history).effects), atol=1e-3)
+
+
+def test_the_prior_process_computes_the_predictors_rollout_prior():
+    from causal_predict_ros.tracking.effects_process import PriorProcess
+    history = np.cumsum(np.random.default_rng(3).normal(0, 0.3, (6, 8, 2)), axis=1)
+    predictor = Predictor.load("synthetic_effect_head")
+    cfg = predictor.model.cfg
+    process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps)
+    try:
+        got = process.prior(history)
+        with pytest.raises(EffectsProcessError, match="history must have shape"):
+            process.prior(history[:, :4])
+    finally:
+        process.close(timeout=120.0)
+    np.testing.assert_array_equal(got, predictor.rollout_prior(history))

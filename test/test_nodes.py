@@ -277,9 +277,10 @@ def test_the_effects_process_is_restarted_when_it_dies(probe):
         assert pred.stop() == 0
 
 
-def test_an_effect_head_runs_in_the_effects_process(probe, tmp_path):
-    """A model's effect head (with its rollout prior) runs in the effects process like the removal
-    pass: one child, and effects stamped like the forecast frames they belong to."""
+def test_an_effect_heads_prior_runs_in_a_child_and_the_head_beside_the_forecasts(probe, tmp_path):
+    """A model whose effect head reads a rollout prior: the prior in a child process of its own (one child,
+    restarted when it dies), the head on every forecast frame's encoding, and effects stamped like the
+    forecast frames they belong to."""
     import torch
 
     from causal_predict_ros.model import checkpoint
@@ -299,18 +300,25 @@ def test_an_effect_head_runs_in_the_effects_process(probe, tmp_path):
     try:
         probe.wait_for_subscriber(pub)
 
-        def frames_answered():
+        def frames_answered(after: float, count: int = 10):
             nonlocal t
             t += 0.1
             pub.publish(tracks_cloud(t, *_walkers(t)))
             time.sleep(0.1)
-            return sum(to_sec(m.header.stamp) > 9000.0 for m in probe.messages("/crowd/causal_effects")) >= 10
-        probe.wait_until(frames_answered, "ten frames of effects")
-        assert len(_effects_children(pred.proc.pid)) == 1
+            return sum(to_sec(m.header.stamp) > after for m in probe.messages("/crowd/causal_effects")) >= count
+        probe.wait_until(lambda: frames_answered(9000.0), "ten frames of effects")
+        (child,) = _effects_children(pred.proc.pid)
         effects = {to_sec(m.header.stamp) for m in probe.messages("/crowd/causal_effects")}
         forecasts = {to_sec(m.header.stamp) for m in probe.messages("/crowd/forecasts")}
         assert effects <= forecasts                       # each one the effects of a forecast frame
-        probe.wait_until(lambda: int((diagnostic(probe, "predictor_node") or {}).get("frames_with_effects", 0))
-                         >= 10, "the effects in the diagnostics")
+        probe.wait_until(lambda: int((diagnostic(probe, "predictor_node") or {}).get("prior_passes", 0)) >= 1,
+                         "the prior passes in the diagnostics")
+        os.kill(child, 9)
+        killed_at = t
+        # Effects go on (a prior up to MAX_PRIOR_AGE old serves) and then come from a new child's priors.
+        probe.wait_until(lambda: frames_answered(killed_at + 2.0, 5), "effects after the restart")
+        probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("prior_process_restarts") == "1",
+                         "the restart in the diagnostics")
+        assert len(_effects_children(pred.proc.pid)) == 1
     finally:
         assert pred.stop() == 0

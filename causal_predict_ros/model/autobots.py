@@ -292,7 +292,8 @@ class Forecaster(nn.Module):
         return out[..., :2], torch.nn.functional.softplus(out[..., 2:]) + 1e-3
 
     def forward(self, hist, valid, keep=None, only: int | None = None, with_effects: bool = False, prior=None):
-        """Forecasts in the world frame: dict(mu, scale (B, V, N, 12, 2), memory, origin, rot).
+        """Forecasts in the world frame: dict(mu, scale (B, V, N, 12, 2), memory, origin, rot, pairs (the
+        pairs' geometry, for ``pair_effects`` of this encoding later)).
 
         ``only``: decode just that agent slot (N = 1 in the outputs), when only its forecast is needed.
         ``with_effects``: also the effect head's estimates, ``effects`` (B, N, N) [i, j] (one variant, every
@@ -311,7 +312,7 @@ class Forecaster(nn.Module):
             mu = mu + self.constant_velocity(decoded_hist, decoded_valid, rot)[:, None]
         mu_world = frames.to_world(mu, origin[:, None], rot[:, None])
         return {"mu": mu_world, "mu_local": mu, "scale": scale, "memory": memory, "origin": origin, "rot": rot,
-                "effects": effects}
+                "effects": effects, "pairs": inputs[-1]}
 
     @staticmethod
     def constant_velocity(hist, valid, rot):

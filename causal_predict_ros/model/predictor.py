@@ -51,6 +51,17 @@ def shipped_model_dirs() -> list[Path]:
 
 
 @dataclass
+class Encoded:
+    """A forward pass's encoding of scenes, kept for the effect head (Predictor.head_effects)."""
+    history: np.ndarray            # (B, N, 8, 2) as checked
+    mu: torch.Tensor               # (B, N, 12, 2) forecasts about the anchor
+    memory: torch.Tensor           # (B, 1, N, T, d)
+    pairs: torch.Tensor            # (B, N, T, N, 7) the pairs' geometry
+    valid: torch.Tensor            # (B, N, T)
+    anchor: np.ndarray             # (B, 1, 1, 2)
+
+
+@dataclass
 class Prediction:
     forecasts: np.ndarray          # (N, 12, 2) world frame; NaN for agents without a last observation
     effects: np.ndarray | None     # (N, N): effects[i, j] of j on i, metres (Predictor.estimator); NaN diagonal
@@ -148,17 +159,74 @@ class Predictor:
         out[:, :n] = np.where(valid[:, :n, -1, None, None], self._forward(h[:, :n]), np.nan)
         return out
 
-    def _head_pass(self, h: np.ndarray):
-        """One pass with the effect head over histories h (B, N, 8, 2): forecasts (B, N, 12, 2) about
-        the anchor, effects (B, N, N), the validity mask and the anchor (``_tensors``). An agent never
-        observed has no history to remove: like the removal estimate, its effect is exactly 0."""
-        hist, valid, anchor = self._tensors(h)
+    def rollout_prior(self, history) -> np.ndarray | None:
+        """The rollout prior (N, N, guesses) the effect head reads for a history (N, 8, 2) (sim/prior.py),
+        None for a model whose head reads none (or that has no head)."""
         cfg = self.model.cfg
-        prior = (torch.from_numpy(prior_effects(h, cfg.effect_prior, cfg.effect_prior_steps))
-                 if cfg.effect_prior else None)
+        if self.model.effect_head is None or not cfg.effect_prior:
+            return None
+        return prior_effects(self.check_history(history)[None], cfg.effect_prior, cfg.effect_prior_steps)[0]
+
+    def _encode(self, h: np.ndarray) -> Encoded:
+        hist, valid, anchor = self._tensors(h)
         with torch.inference_mode():
-            out = self.model(hist, valid, with_effects=True, prior=prior)
-        return out["mu"][:, 0], torch.where(valid.any(-1)[:, None], out["effects"], 0.0), valid, anchor
+            out = self.model(hist, valid)
+        return Encoded(h, out["mu"][:, 0], out["memory"], out["pairs"], valid, anchor)
+
+    def _head(self, encoded: Encoded, prior: np.ndarray | None) -> torch.Tensor:
+        """The head's effects (B, N, N) for an encoding. An agent never observed has no history to
+        remove: like the removal estimate, its effect is exactly 0."""
+        cfg = self.model.cfg
+        if prior is None and cfg.effect_prior:
+            prior = prior_effects(encoded.history, cfg.effect_prior, cfg.effect_prior_steps)
+        given = None if prior is None else torch.from_numpy(np.asarray(prior, np.float32))
+        with torch.inference_mode():
+            effects = self.model.pair_effects(encoded.memory, encoded.pairs, encoded.valid, given)
+        return torch.where(encoded.valid.any(-1)[:, None], effects, 0.0)
+
+    def forecast_encoded(self, history) -> tuple[Prediction, Encoded]:
+        """:meth:`predict` without effects, and the encoding it came from, for :meth:`head_effects` of the
+        same scene afterwards (the node publishes the forecasts before the head runs). Head estimator only."""
+        if self.estimator != "head":
+            raise ValueError("forecast_encoded needs the head estimator")
+        h = self.check_history(history)
+        if len(h) == 0:
+            raise ValueError("forecast_encoded needs at least one agent")
+        encoded = self._encode(h[None])
+        return Prediction(self._world(encoded.mu[0].double().numpy(), h, encoded.anchor[0]), None), encoded
+
+    def head_effects(self, encoded: Encoded, prior=None) -> np.ndarray:
+        """Effects (N, N) as :meth:`predict` returns them, from :meth:`forecast_encoded`'s encoding;
+        ``prior`` as for :meth:`predict`."""
+        h = encoded.history[0]
+        if prior is not None:
+            prior = self._check_prior(prior, len(h))[None]
+        return self._effects_out(self._head(encoded, prior)[0], h)
+
+    @staticmethod
+    def _world(mu: np.ndarray, h: np.ndarray, anchor) -> np.ndarray:
+        """Forecasts (N, 12, 2) about the anchor -> world, NaN for agents without a last observation."""
+        has_forecast = np.isfinite(h[:, -1]).all(-1)
+        return np.where(has_forecast[:, None, None], mu + anchor, np.nan)
+
+    @staticmethod
+    def _effects_out(gap: torch.Tensor, h: np.ndarray) -> np.ndarray:
+        """Effects (N, N) as published: NaN rows for agents without a last observation, NaN diagonal."""
+        out = gap.double().numpy()
+        out[~np.isfinite(h[:, -1]).all(-1)] = np.nan
+        out[np.arange(len(h)), np.arange(len(h))] = np.nan
+        return out
+
+    def _check_prior(self, prior, n: int) -> np.ndarray:
+        guesses = self.model.cfg.effect_prior if self.estimator == "head" else 0
+        if not guesses:
+            raise ValueError("a prior is read only by the head estimator of a model whose head reads one")
+        p = np.asarray(prior, np.float32)
+        if p.shape != (n, n, guesses):
+            raise ValueError(f"prior must have shape ({n}, {n}, {guesses}), got {p.shape}")
+        if not np.isfinite(p).all() or (p < 0).any():
+            raise ValueError("prior must be finite and >= 0 (metres)")
+        return p
 
     def effect_rows(self, histories, agent: int) -> np.ndarray:
         """The effect head's estimates of every agent's effect on ``agent``, for a batch of scenes:
@@ -167,30 +235,34 @@ class Predictor:
         each scene without the agent)."""
         if self.estimator != "head":
             raise ValueError("effect_rows needs the head estimator")
-        _, effects, valid, _ = self._head_pass(self.check_history(histories, batched=True))
-        rows = effects[:, agent].double().numpy()
+        encoded = self._encode(self.check_history(histories, batched=True))
+        rows = self._head(encoded, None)[:, agent].double().numpy()
         rows[:, agent] = np.nan
-        rows[~valid[:, agent, -1].numpy()] = np.nan
+        rows[~encoded.valid[:, agent, -1].numpy()] = np.nan
         return rows
 
-    def predict(self, history, effects: bool = True) -> Prediction:
+    def predict(self, history, effects: bool = True, prior=None) -> Prediction:
+        """Forecasts and (``effects``) every neighbour's effect for one scene's history (N, 8, 2).
+
+        ``prior``: the head's rollout prior (N, N, guesses), as :meth:`rollout_prior` gives it for this
+        history or a recent one (the predictor node passes one computed beside the forecasts:
+        tracking/prior_cache.py); None computes it now. Only for the head estimator of a model whose
+        head reads a prior (ValueError otherwise)."""
         h = self.check_history(history)
         N = h.shape[0]
+        if prior is not None:
+            prior = self._check_prior(prior, N)
         if N == 0:
             return Prediction(np.zeros((0, PRED, 2)), np.zeros((0, 0)) if effects else None)
-        has_forecast = np.isfinite(h[:, -1]).all(-1)
         if not effects:
-            mu = self._forward(h[None])[0]
-            return Prediction(np.where(has_forecast[:, None, None], mu, np.nan), None)
+            return Prediction(self._world(self._forward(h[None])[0], h, 0.0), None)
         if self.estimator == "head":
-            mu, gap, _, anchor = self._head_pass(h[None])
-            mu, gap = mu[0], gap[0]
+            encoded = self._encode(h[None])
+            mu, gap, anchor = encoded.mu[0], self._head(encoded, None if prior is None else prior[None])[0], \
+                encoded.anchor[0]
         else:
-            hist, valid, anchor = self._tensors(h[None])
+            hist, valid, anchors = self._tensors(h[None])
+            anchor = anchors[0]
             with torch.inference_mode():
                 mu, gap = removal_effects(self.model, hist, valid)
-        forecasts = np.where(has_forecast[:, None, None], mu.double().numpy() + anchor[0], np.nan)
-        out_effects = gap.double().numpy()
-        out_effects[~has_forecast] = np.nan
-        out_effects[np.arange(N), np.arange(N)] = np.nan
-        return Prediction(forecasts, out_effects)
+        return Prediction(self._world(mu.double().numpy(), h, anchor), self._effects_out(gap, h))

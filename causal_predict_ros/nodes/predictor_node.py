@@ -10,7 +10,13 @@ never queues stale work):
   model's effect head, or the removal pass: parameter ``effect_estimator``), has the pass computed by
   a child process at a lower CPU priority (tracking/effects_process.py), and publishes every
   neighbour's effect and the causal-link markers. Effects therefore come at the rate the CPU allows
-  (every frame for small crowds), never delaying the forecasts behind them.
+  (every frame for small crowds), never delaying the forecasts behind them;
+- except for an effect head that reads a rollout prior (the default model's): nine tenths of its pass
+  is the prior, so a prior worker keeps the newest prior computed in a child process of its own at a
+  lower priority, and the forecast worker, right after publishing a frame's forecasts, runs the head on
+  the same encoding with the newest prior there is (up to MAX_PRIOR_AGE old: tracking/prior_cache.py)
+  and publishes the effects too. The head costs a third of a forecast pass, so effects come with
+  nearly every frame, where the whole pass could follow only some.
 Malformed frames (bad layout, NaN or out-of-bound coordinates, duplicate ids, another frame_id, stamps
 going backwards) are rejected and counted; the node keeps serving the valid ones. Work per frame is
 bounded (``max_agents``, ``max_effect_agents``: tracking/online.py). Outputs carry the stamp of the
@@ -46,9 +52,10 @@ from ..evaluation.latency import latency_percentiles
 from ..io import crowd as tables
 from ..io import table
 from ..model.predictor import Predictor, resolve_model
-from ..tracking.effects_process import EffectsProcess
+from ..tracking.effects_process import EffectsProcess, PriorProcess
 from ..tracking.history import MAX_COORDINATE, StaleFrame, TrackHistory
 from ..tracking.online import Limits, OnlinePredictor
+from ..tracking.prior_cache import PriorCache
 from . import common
 from .newest import Newest
 
@@ -88,8 +95,12 @@ class PredictorNode(Node):
         # estimator: the forecasts, callbacks and DDS keep their latency however long a pass takes. (An
         # effect head's pass in the forecast worker, right after the forecasts, doubled their p95 latency
         # in the demo: 22 -> 44 ms, docs/notebook/2026-12-15-effect-head.md.)
+        cfg = predictor.model.cfg
+        staged = effects and predictor.estimator == "head" and cfg.effect_prior > 0
         self.effects_process = EffectsProcess(resolve_model(model), threads, estimator=predictor.estimator) \
-            if effects else None
+            if effects and not staged else None
+        self.prior_process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps, threads) if staged else None
+        self.priors = PriorCache() if staged else None
         history = TrackHistory(max_gap=max_gap, forget_after=forget, max_coordinate=limits.max_coordinate,
                                max_tracks=limits.max_tracks)
         self.online = OnlinePredictor(predictor, effects, history, effects_predictor=self.effects_process,
@@ -107,17 +118,22 @@ class PredictorNode(Node):
         self.forecast_markers = common.MarkerIds("forecasts")
         self.link_markers = common.MarkerIds("causal_links")
         # The newest window waiting for each worker, and what the diagnostics report.
-        self.to_forecast, self.to_effects = Newest(), Newest()
+        self.to_forecast, self.to_effects, self.to_prior = Newest(), Newest(), Newest()
         self.received = self.predicted = self.with_effects = self.rejected = self.stale = self.cut = 0
+        self.without_prior = 0                  # effects frames skipped: no prior recent enough yet
+        self.heads_skipped = 0                  # effects frames skipped: the next frame was waiting
         self.closing = threading.Event()     # set first at shutdown: nothing is published after it
         self.arrivals = deque(maxlen=200)       # wall times of accepted frames
         self.latency = deque(maxlen=200)        # s from frame arrival to forecasts published
         self.effects_latency = deque(maxlen=200)   # s from frame arrival to effects published
+        self.prior_age = deque(maxlen=200)         # s between a published effects frame's tracks and its prior's
         self.agents = 0
         self.last_rejection = ""
         self.workers = [threading.Thread(target=self.forecast_work, name="forecasts", daemon=True)]
-        if effects:
+        if self.effects_process is not None:
             self.workers.append(threading.Thread(target=self.effects_work, name="effects", daemon=True))
+        if self.prior_process is not None:
+            self.workers.append(threading.Thread(target=self.prior_work, name="prior", daemon=True))
         for worker in self.workers:
             worker.start()
         self.create_timer(1.0, self.on_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -166,16 +182,23 @@ class PredictorNode(Node):
         while (job := self.to_forecast.take()) is not None:
             window, header, arrival = job
             out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
-            if not self.run_stage("forecast", lambda w=window, h=out_header: self.publish_forecasts(
-                    self.online.forecast(w), h)):
+            staged: list = []            # the forecast and its encoding, for the head (with a prior worker)
+            if not self.run_stage("forecast", lambda w=window, h=out_header, kept=staged: self.forecast_stage(
+                    w, h, kept)):
                 continue
             if self.closing.is_set():
                 return
             self.predicted += 1
             self.agents = len(window.ids)
             self.latency.append(time.perf_counter() - arrival)
-            if self.online.effects:
+            if self.effects_process is not None:
                 self.to_effects.put(job)
+            if self.priors is not None:
+                self.to_prior.put(window)
+                if self.to_forecast.waiting:     # a newer frame's forecasts come first: no head for this one
+                    self.heads_skipped += 1
+                else:
+                    self.head_effects(window, *staged, out_header, arrival)
 
     def effects_work(self) -> None:
         while (job := self.to_effects.take()) is not None:
@@ -185,6 +208,39 @@ class PredictorNode(Node):
                     self.online.predict(w), h)):
                 self.with_effects += 1
                 self.effects_latency.append(time.perf_counter() - arrival)
+
+    def forecast_stage(self, window, header: Header, kept: list) -> None:
+        """Forecast and publish a window; with a prior worker, keep the forecast and its encoding in
+        ``kept`` for the head."""
+        if self.priors is None:
+            result = self.online.forecast(window)
+        else:
+            result, encoded = self.online.forecast_encoded(window)
+            kept[:] = [result, encoded]
+        self.publish_forecasts(result, header)
+
+    def head_effects(self, window, forecast, encoded, header: Header, arrival: float) -> None:
+        """The effect head on the forecast pass's encoding, with the newest prior (forecast worker)."""
+        assert self.priors is not None
+        prior = self.priors.lookup(window.stamp, window.ids)
+        if prior is None:
+            self.without_prior += 1
+            return
+        if self.run_stage("effects", lambda: self.publish_effects(
+                self.online.effects_of(window, forecast, encoded, prior), header)):
+            self.with_effects += 1
+            self.effects_latency.append(time.perf_counter() - arrival)
+            self.prior_age.append(prior.age)
+
+    def prior_work(self) -> None:
+        assert self.prior_process is not None and self.priors is not None
+        while (window := self.to_prior.take()) is not None:
+            rows = self.online.effect_agents(window)
+
+            def compute(w=window, rows=rows):
+                values = self.prior_process.prior(w.history[rows])
+                self.priors.store(w.stamp, w.ids[rows], values)
+            self.run_stage("prior", compute)
 
     def run_stage(self, name: str, stage) -> bool:
         try:
@@ -242,9 +298,14 @@ class PredictorNode(Node):
                   "frames_rejected": self.rejected, "frames_stale": self.stale, "frames_cut": self.cut,
                   "history_resets": self.online.history.resets,
                   **latency_ms("latency", list(self.latency)),
-                  "frames_with_effects": self.with_effects, "effect_frames_skipped": self.to_effects.skipped,
+                  "frames_with_effects": self.with_effects,
+                  "effect_frames_skipped": self.to_effects.skipped + self.heads_skipped,
                   "effects_process_restarts": self.effects_process.restarts if self.effects_process else 0,
                   **latency_ms("effects_latency", list(self.effects_latency)),
+                  "prior_passes": self.priors.stored if self.priors else 0,
+                  "effect_frames_without_prior": self.without_prior,
+                  "prior_process_restarts": self.prior_process.restarts if self.prior_process else 0,
+                  **latency_ms("prior_age", list(self.prior_age)),
                   "last_rejection": self.last_rejection}
         level = DiagnosticStatus.OK if rate > 0 else DiagnosticStatus.WARN
         status = DiagnosticStatus(level=level, name="predictor_node", hardware_id="predictor",
@@ -255,14 +316,15 @@ class PredictorNode(Node):
     def close(self) -> None:
         """Stop the workers and the effects process while the ROS context is still valid."""
         self.closing.set()
-        for mailbox in (self.to_forecast, self.to_effects):
+        for mailbox in (self.to_forecast, self.to_effects, self.to_prior):
             mailbox.close()
-        if self.effects_process is not None:
-            self.effects_process.stop()            # a worker waiting for its pass wakes up now
+        children = [c for c in (self.effects_process, self.prior_process) if c is not None]
+        for child in children:
+            child.stop()                           # a worker waiting for its pass wakes up now
         for worker in self.workers:
             worker.join(timeout=10.0)
-        if self.effects_process is not None:
-            self.effects_process.close()
+        for child in children:
+            child.close()
 
 
 def latency_ms(name: str, seconds) -> dict:

@@ -4,6 +4,10 @@ In a thread beside the forecasts it would share the interpreter lock with them, 
 lower priority that holds the lock stalls every other thread of the node: a removal pass makes
 thousands of small calls, so that happens all the time. A process shares neither; it is loaded once,
 takes one history at a time over a pipe, and ends when its parent closes the pipe or dies.
+
+:class:`EffectsProcess` runs a Predictor's effects pass; :class:`PriorProcess` only an effect head's
+rollout prior (sim/prior.py: numba, no torch), which the node then hands to the effects pass of later
+frames (tracking/prior_cache.py).
 """
 from __future__ import annotations
 
@@ -13,21 +17,41 @@ import signal
 import threading
 import traceback
 
+import numpy as np
+
 from ..errors import CausalPredictError, EffectsProcessError
 from ..model.predictor import Prediction
 
 
-def _serve(model: str, threads: int, niceness: int, estimator: str, conn) -> None:
+def _child_setup(niceness: int, threads: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C reaches the whole group: the parent decides
     os.nice(niceness)
     import numba
-
-    from ..model import allocator
-    from ..model.predictor import Predictor
-    allocator.no_primitive_cache()                     # the removal pass's shapes change every call
     # An effect head's rollout prior (numba) on as many threads as torch gets: its default, every core,
     # took the node's forecast p95 from 49 to 82 ms in the 37-agent demo (docs/results.md, "The live demo").
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
+
+
+def _answer(conn, compute) -> None:
+    """Serve requests until the parent closes the pipe: each one's ``compute(request)``, or the
+    traceback of what it raised (the parent logs it and goes on)."""
+    conn.send("ready")
+    while True:
+        try:
+            request = conn.recv()
+        except (EOFError, OSError):
+            return
+        try:
+            conn.send(compute(request))
+        except Exception:
+            conn.send(traceback.format_exc())
+
+
+def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn) -> None:
+    _child_setup(niceness, threads)
+    from ..model import allocator
+    from ..model.predictor import Predictor
+    allocator.no_primitive_cache()                     # the removal pass's shapes change every call
     try:
         predictor = Predictor.load(model, threads=threads, estimator=estimator)
     except CausalPredictError as e:                    # reported to the parent, which raises it
@@ -36,73 +60,69 @@ def _serve(model: str, threads: int, niceness: int, estimator: str, conn) -> Non
     except Exception:                                  # a bug: the parent gets its traceback
         conn.send(traceback.format_exc())
         return
-    conn.send("ready")
-    while True:
-        try:
-            history = conn.recv()
-        except (EOFError, OSError):
-            return
-        try:
-            out = predictor.predict(history, effects=True)
-            conn.send((out.forecasts, out.effects))
-        except Exception:                              # the parent logs it with this traceback and goes on
-            conn.send(traceback.format_exc())
+
+    def compute(request):
+        history, prior = request
+        out = predictor.predict(history, effects=True, prior=prior)
+        return out.forecasts, out.effects
+    _answer(conn, compute)
 
 
-class EffectsProcess:
-    """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process.
+def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, conn) -> None:
+    _child_setup(niceness, threads)
+    from ..model.predictor import Predictor
+    from ..sim.prior import prior_effects
+    _answer(conn, lambda history: prior_effects(Predictor.check_history(history)[None], guesses, steps)[0])
 
-    A child found dead (killed, out of memory) is started anew before the next pass (``restarts``
-    counts them); a pass that it dies in raises EffectsProcessError."""
 
-    def __init__(self, model, threads: int = 1, niceness: int = 19, estimator: str = "model"):
-        """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves;
-        ``estimator``: the Predictor's (model/predictor.py)."""
-        self._args = (str(model), threads, niceness, estimator)
+class _Child:
+    """A child process answering one request at a time over a pipe. A child found dead (killed, out of
+    memory) is started anew before the next request (``restarts`` counts them); a request that it dies
+    in raises EffectsProcessError."""
+
+    def __init__(self, serve, args: tuple, name: str):
+        self._serve, self._args, self._name = serve, args, name
         self.restarts = 0
         self._stopped = False
-        self._lock = threading.Lock()       # stop() against a restart in predict()
+        self._lock = threading.Lock()       # stop() against a restart in _call()
         self._start()
 
     def _start(self) -> None:
         ctx = multiprocessing.get_context("spawn")     # no fork of a process with DDS threads
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(*self._args, child), daemon=True,
-                                 name="causal-predict-effects")
+        self._proc = ctx.Process(target=self._serve, args=(*self._args, child), daemon=True, name=self._name)
         self._proc.start()
         child.close()
         reply = self._receive()
         if reply != "ready":
             self.close()
-            raise EffectsProcessError(f"effects process could not load the model: {reply}")
+            raise EffectsProcessError(f"{self._name} could not start: {reply}")
 
     def _receive(self):
         try:
             return self._conn.recv()
         except (EOFError, OSError):
-            raise EffectsProcessError(f"effects process died (exit code {self._proc.exitcode})") from None
+            raise EffectsProcessError(f"{self._name} died (exit code {self._proc.exitcode})") from None
 
-    def predict(self, history, effects: bool = True) -> Prediction:
-        if not effects:
-            raise ValueError("EffectsProcess only computes effects; use the Predictor for forecasts")
+    def _call(self, request):
         with self._lock:
             if self._stopped:
-                raise EffectsProcessError("effects process stopped")
+                raise EffectsProcessError(f"{self._name} stopped")
             if not self._proc.is_alive():
                 self.close()
                 self._start()
                 self.restarts += 1
         try:
-            self._conn.send(history)
+            self._conn.send(request)
         except (BrokenPipeError, OSError):
-            raise EffectsProcessError(f"effects process died (exit code {self._proc.exitcode})") from None
+            raise EffectsProcessError(f"{self._name} died (exit code {self._proc.exitcode})") from None
         reply = self._receive()
         if isinstance(reply, str):
             raise EffectsProcessError(reply)
-        return Prediction(*reply)
+        return reply
 
     def stop(self) -> None:
-        """End the child now, mid-pass if need be (shutdown): a thread waiting in :meth:`predict` gets
+        """End the child now, mid-pass if need be (shutdown): a thread waiting for a reply gets
         EffectsProcessError at once, and no later call starts a new child."""
         with self._lock:
             self._stopped = True
@@ -117,3 +137,28 @@ class EffectsProcess:
         if self._proc.is_alive():
             self._proc.kill()
             self._proc.join()
+
+
+class EffectsProcess(_Child):
+    """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process."""
+
+    def __init__(self, model, threads: int = 1, niceness: int = 19, estimator: str = "model"):
+        """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves;
+        ``estimator``: the Predictor's (model/predictor.py)."""
+        super().__init__(_serve_effects, (str(model), threads, niceness, estimator), "effects process")
+
+    def predict(self, history, effects: bool = True, prior=None) -> Prediction:
+        if not effects:
+            raise ValueError("EffectsProcess only computes effects; use the Predictor for forecasts")
+        return Prediction(*self._call((history, prior)))
+
+
+class PriorProcess(_Child):
+    """``prior(history)`` like :meth:`Predictor.rollout_prior`, for a head reading ``guesses`` guesses
+    rolled out at ``steps`` ORCA steps a frame, computed in a child process (no model loaded there)."""
+
+    def __init__(self, guesses: int, steps: int, threads: int = 1, niceness: int = 19):
+        super().__init__(_serve_prior, (int(guesses), int(steps), threads, niceness), "prior process")
+
+    def prior(self, history) -> np.ndarray:
+        return self._call(history)

@@ -15,6 +15,7 @@ with the square of the crowd (the removal pass; an effect head's rollout prior t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,10 @@ from ..errors import FrameError
 from ..sim.labels import categorise
 from ..sim.visibility import neighbour_sets
 from .history import MAX_COORDINATE, Associator, TrackHistory, check_frame
+from .prior_cache import StalePrior
+
+if TYPE_CHECKING:                      # the core's torch stays out of the bag tools' imports
+    from ..model.predictor import Encoded
 
 ROBOT_ID = 0xFFFFFFFF   # the robot's reserved agent id (odometry input)
 # Effects on an agent seen at fewer grid steps are not reported: with one position and no velocity its
@@ -132,16 +137,49 @@ class OnlinePredictor:
         out = self.predictor.predict(window.history, effects=False)
         return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, None, None)
 
-    def predict(self, window: Window) -> FrameResult:
-        """Forecasts and, when this predictor estimates them, every neighbour's effect and its category."""
+    def forecast_encoded(self, window: Window) -> tuple[FrameResult, Encoded | None]:
+        """:meth:`forecast`, and the encoding it came from for :meth:`effects_of` (an effect head)."""
+        if len(window.ids) == 0:
+            return self.forecast(window), None
+        out, encoded = self.predictor.forecast_encoded(window.history)
+        return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, None, None), encoded
+
+    def effects_of(self, window: Window, forecast: FrameResult, encoded: Encoded | None,
+                   prior: StalePrior) -> FrameResult:
+        """What :meth:`predict` gives with ``prior``, from :meth:`forecast_encoded`'s forecast and encoding
+        of the window: only the head runs, unless the effects pass is limited to fewer agents than the
+        window has."""
+        rows = self.effect_agents(window)
+        if encoded is None or len(rows) < len(window.ids):
+            return self.predict(window, prior)
+        return self._result(window, rows, forecast.forecasts, self.predictor.head_effects(encoded, prior.values),
+                            prior)
+
+    def effect_agents(self, window: Window) -> np.ndarray:
+        """Rows of the window the effects pass runs on: the ``max_effect_agents`` nearest its centre."""
+        return nearest(window.history[:, -1], window.centre, self.limits.max_effect_agents)
+
+    def predict(self, window: Window, prior: StalePrior | None = None) -> FrameResult:
+        """Forecasts and, when this predictor estimates them, every neighbour's effect and its category.
+
+        ``prior``: an effect head's rollout prior for the window's agents, looked up in a PriorCache (the
+        node's); without one the pass computes it. Agents the prior does not know get no effects."""
         if not self.effects:
             return self.forecast(window)
+        rows = self.effect_agents(window)
+        given = None if prior is None else prior.values[np.ix_(rows, rows)]
+        out = self.effects_predictor.predict(window.history[rows], effects=True, prior=given)
+        return self._result(window, rows, out.forecasts, out.effects, prior)
+
+    def _result(self, window: Window, rows: np.ndarray, forecasts_rows, effects_rows,
+                prior: StalePrior | None) -> FrameResult:
         n = len(window.ids)
-        rows = nearest(window.history[:, -1], window.centre, self.limits.max_effect_agents)
-        out = self.effects_predictor.predict(window.history[rows], effects=True)
         forecasts, effects = np.full((n, PRED_FRAMES, 2), np.nan), np.full((n, n), np.nan)
-        forecasts[rows], effects[np.ix_(rows, rows)] = out.forecasts, out.effects
+        forecasts[rows], effects[np.ix_(rows, rows)] = forecasts_rows, effects_rows
         effects[np.isfinite(window.history).all(-1).sum(-1) < MIN_STEPS_FOR_EFFECTS] = np.nan
+        if prior is not None:                   # the head read no prior for these pairs
+            effects[~prior.known] = np.nan
+            effects[:, ~prior.known] = np.nan
         direct = np.any(neighbour_sets(window.history), axis=1)
         return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), forecasts, effects,
                            categorise(effects, direct))

@@ -1,0 +1,62 @@
+"""The newest rollout prior of an effect head (sim/prior.py), kept by track id.
+
+An effect head's pass is nine tenths rollout prior (docs/notebook/2026-12-20-effect-coverage.md), and
+the head barely notices a prior a frame or two old (docs/notebook/2026-12-20-stale-prior.md). So the
+predictor node computes the prior in a process of its own at the rate the CPU allows and runs the head,
+which is as cheap as a forecast, on every frame with the newest prior there is: :meth:`PriorCache.lookup`
+maps it onto the frame's agents by id. An agent the prior has not seen gets no effects (neither its
+own nor on others) until a newer prior has it.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+MAX_PRIOR_AGE = 1.2   # s: an older prior is not used (three model frames)
+
+
+@dataclass(frozen=True)
+class StalePrior:
+    values: np.ndarray     # (n, n, guesses) for the agents asked about; 0 where one of the pair is unknown
+    known: np.ndarray      # (n,) bool: the agent is in the prior
+    age: float             # s between the prior's tracks and the frame's
+
+
+class PriorCache:
+    def __init__(self, max_age: float = MAX_PRIOR_AGE):
+        self.max_age = max_age
+        self._latest: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._lock = threading.Lock()
+        self.stored = 0
+
+    def store(self, stamp: float, ids, values) -> None:
+        """The prior (n, n, guesses) of the agents ``ids`` (n,), from the tracks at ``stamp``."""
+        ids = np.asarray(ids).reshape(-1)
+        values = np.asarray(values)
+        if values.shape[:2] != (len(ids), len(ids)) or values.ndim != 3:
+            raise ValueError(f"prior must be ({len(ids)}, {len(ids)}, guesses), got {values.shape}")
+        order = np.argsort(ids, kind="stable")
+        with self._lock:
+            self._latest = (float(stamp), ids[order], values[np.ix_(order, order)])
+            self.stored += 1
+
+    def lookup(self, stamp: float, ids) -> StalePrior | None:
+        """The newest prior for the agents ``ids`` at ``stamp``; None when there is none, when it is older
+        than ``max_age``, or when it is from after ``stamp`` (time went back: a replay restarted)."""
+        with self._lock:
+            latest = self._latest
+        if latest is None:
+            return None
+        then, stored_ids, stored = latest
+        age = float(stamp) - then
+        if not 0.0 <= age <= self.max_age:
+            return None
+        ids = np.asarray(ids).reshape(-1)
+        at = np.minimum(np.searchsorted(stored_ids, ids), max(len(stored_ids) - 1, 0))
+        known = (stored_ids[at] == ids) if len(stored_ids) else np.zeros(len(ids), bool)
+        values = np.zeros((len(ids), len(ids), stored.shape[-1]), stored.dtype)
+        k = np.flatnonzero(known)
+        values[np.ix_(k, k)] = stored[np.ix_(at[k], at[k])]
+        return StalePrior(values, known, age)

@@ -1,0 +1,68 @@
+"""The node's newest rollout prior, kept by track id (tracking/prior_cache.py), and the online path with it."""
+import numpy as np
+import pytest
+
+from causal_predict_ros.tracking.prior_cache import PriorCache
+
+
+def test_lookup_maps_the_prior_onto_the_frames_agents_by_id():
+    cache = PriorCache(max_age=1.0)
+    assert cache.lookup(0.0, [1, 2]) is None                        # nothing stored yet
+    values = np.arange(3 * 3 * 2, dtype=np.float32).reshape(3, 3, 2)
+    cache.store(10.0, [30, 10, 20], values)
+    got = cache.lookup(10.5, [20, 40, 30])                         # 40 is new, 10 has gone
+    assert got is not None and got.age == pytest.approx(0.5)
+    np.testing.assert_array_equal(got.known, [True, False, True])
+    np.testing.assert_array_equal(got.values[0, 2], values[2, 0])   # (20, 30) was stored at [2, 0]
+    np.testing.assert_array_equal(got.values[2, 0], values[0, 2])
+    np.testing.assert_array_equal(got.values[1], 0.0)
+    np.testing.assert_array_equal(got.values[:, 1], 0.0)
+    assert cache.lookup(11.01, [20]) is None                        # too old
+    assert cache.lookup(9.9, [20]) is None                          # from after the frame: time went back
+    assert cache.lookup(10.2, []).values.shape == (0, 0, 2)
+
+
+def test_a_prior_of_the_wrong_shape_is_refused():
+    with pytest.raises(ValueError, match=r"prior must be \(2, 2, guesses\)"):
+        PriorCache().store(0.0, [1, 2], np.zeros((2, 3, 1)))
+
+
+def _walk(online, until: float, ids, start):
+    window = None
+    for k in range(int(round(until / 0.1)) + 1):
+        t = 0.1 * k
+        window = online.add(t, ids, start + np.c_[np.full(len(ids), 0.5 * t), np.zeros(len(ids))])
+    return window
+
+
+def test_the_online_path_with_a_stale_prior_and_its_unknown_agents():
+    """effects_of (the node: the head on the forecast pass's encoding) equals predict with the same prior;
+    an agent the prior has not seen gets no effects, on it or of it; with the window's own prior, the
+    numbers of the pass that computes it."""
+    from causal_predict_ros import Predictor
+    from causal_predict_ros.tracking.online import OnlinePredictor
+    predictor = Predictor.load("synthetic_effect_head")
+    online = OnlinePredictor(predictor)
+    ids = np.arange(5)
+    start = np.c_[np.arange(5) * 1.5, (np.arange(5) % 2) * 1.2]
+    old = _walk(online, 3.0, ids[:4], start[:4])
+    cache = PriorCache()
+    rows = online.effect_agents(old)
+    cache.store(old.stamp, old.ids[rows], predictor.rollout_prior(old.history[rows]))
+    for t in (3.1, 3.2):
+        window = online.add(t, ids, start + np.c_[np.full(5, 0.5 * t), np.zeros(5)])
+    prior = cache.lookup(window.stamp, window.ids)
+    assert prior is not None and prior.known.tolist() == [True, True, True, True, False]
+    want = online.predict(window, prior)
+    forecast, encoded = online.forecast_encoded(window)
+    got = online.effects_of(window, forecast, encoded, prior)
+    np.testing.assert_array_equal(got.effects, want.effects)
+    np.testing.assert_array_equal(got.category, want.category)
+    np.testing.assert_array_equal(got.forecasts, online.forecast(window).forecasts)
+    assert np.isnan(got.effects[4]).all() and np.isnan(got.effects[:, 4]).all()
+    off = ~np.eye(4, dtype=bool)
+    assert np.isfinite(got.effects[:4, :4][off]).all()
+    fresh = PriorCache()
+    fresh.store(window.stamp, window.ids, predictor.rollout_prior(window.history))
+    np.testing.assert_allclose(online.effects_of(window, forecast, encoded, fresh.lookup(window.stamp, window.ids))
+                               .effects, online.predict(window).effects, atol=1e-6)

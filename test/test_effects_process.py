@@ -74,3 +74,18 @@ def test_the_prior_process_computes_the_predictors_rollout_prior():
     finally:
         process.close(timeout=120.0)
     np.testing.assert_array_equal(got, predictor.rollout_prior(history))
+
+
+def test_the_head_runs_in_the_child_on_the_parents_encoding():
+    """The node's order: forecasts in the parent, then only the head in the child, on that pass's
+    encoding and a given prior: predict's effects (to float rounding: the child runs one torch thread)."""
+    history = np.cumsum(np.random.default_rng(4).normal(0, 0.3, (6, 8, 2)), axis=1)
+    predictor = Predictor.load("synthetic_effect_head")
+    _, encoded = predictor.forecast_encoded(history)
+    prior = predictor.rollout_prior(history)
+    process = EffectsProcess(resolve_model("synthetic_effect_head"), threads=1)
+    try:
+        got = process.head_effects(encoded, prior)
+    finally:
+        process.close(timeout=120.0)
+    np.testing.assert_allclose(got, predictor.predict(history).effects, atol=1e-6)

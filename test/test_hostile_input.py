@@ -128,7 +128,7 @@ class _Recorder:
     def __init__(self):
         self.sizes = []
 
-    def predict(self, history, effects=True):
+    def predict(self, history, effects=True, prior=None):
         n = len(history)
         self.sizes.append(n)
         effects = np.where(np.eye(n, dtype=bool), np.nan, 0.5)

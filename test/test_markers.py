@@ -1,4 +1,7 @@
-"""Marker bookkeeping: stable ids, and a DELETE for every id that vanished."""
+"""Marker bookkeeping: stable ids, and a DELETE for every id that vanished; the causal-link markers."""
+from types import SimpleNamespace
+
+import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
@@ -22,3 +25,28 @@ def test_marker_ids_are_stable_and_lifetime_is_zero():
     m = marker(Header(frame_id="map"), "tracks", 0xFFFFFFFF, Marker.CYLINDER, 0.5, effect_color(0.2))
     assert m.id == 0x7FFFFFFF and m.lifetime.sec == 0 and m.lifetime.nanosec == 0
     assert effect_color(0.0).r < effect_color(1.0).r
+
+
+def test_effect_colours_come_from_a_palette_close_to_each_effects_own():
+    from causal_predict_ros.nodes.common import effect_colors
+    effects = np.array([0.0, 0.1, 0.37, 0.5, 2.0])
+    got = effect_colors(effects)
+    for c, e in zip(got, effects):
+        want = effect_color(e)
+        assert max(abs(c.r - want.r), abs(c.g - want.g), abs(c.b - want.b), abs(c.a - want.a)) <= 0.7 / 64
+    assert got[3] is got[4]                       # both saturated: one shared message
+
+
+def test_causal_links_join_each_causal_neighbour_to_its_agent():
+    from causal_predict_ros.nodes.predictor_node import PredictorNode
+    positions = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+    effects = np.array([[np.nan, 0.3, 0.01], [0.05, np.nan, np.nan], [0.6, 0.1, np.nan]])
+    node = SimpleNamespace(link_markers=MarkerIds("causal_links"))
+    (m,) = PredictorNode.link_markers_of(node, SimpleNamespace(positions=positions, effects=effects),
+                                        Header(frame_id="map"))
+    # Links (agent, neighbour) with effect >= 0.1 m, drawn neighbour -> agent: (0, 1), (2, 0), (2, 1).
+    ends = [(p.x, p.y) for p in m.points]
+    assert ends == [(1.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 2.0), (1.0, 0.0), (0.0, 2.0)]
+    assert len(m.colors) == 6 and m.colors[2].r > m.colors[0].r > m.colors[4].r
+    assert PredictorNode.link_markers_of(node, SimpleNamespace(positions=positions, effects=effects * 0),
+                                         Header(frame_id="map"))[0].action == Marker.DELETE

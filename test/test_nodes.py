@@ -20,6 +20,7 @@ from visualization_msgs.msg import MarkerArray
 
 from causal_predict_ros.io import crowd, table
 from causal_predict_ros.nodes.common import to_sec, to_time
+from causal_predict_ros.tracking.effects_process import PRIOR_NAME
 from causal_predict_ros.tracking.online import ROBOT_ID
 from ros_probe import ENV, NodeProcess, diagnostic, tracks_cloud
 
@@ -278,9 +279,9 @@ def test_the_effects_process_is_restarted_when_it_dies(probe):
 
 
 def test_an_effect_heads_prior_runs_in_a_child_and_the_head_beside_the_forecasts(probe, tmp_path):
-    """A model whose effect head reads a rollout prior: the prior in a child process of its own (one child,
-    restarted when it dies), the head on every forecast frame's encoding, and effects stamped like the
-    forecast frames they belong to."""
+    """A model whose effect head reads a rollout prior: the prior in a child process of its own (no torch
+    there; restarted when it dies), the head in the effects process on each forecast frame's encoding,
+    and effects stamped like the forecast frames they belong to."""
     import torch
 
     from causal_predict_ros.model import checkpoint
@@ -307,7 +308,9 @@ def test_an_effect_heads_prior_runs_in_a_child_and_the_head_beside_the_forecasts
             time.sleep(0.1)
             return sum(to_sec(m.header.stamp) > after for m in probe.messages("/crowd/causal_effects")) >= count
         probe.wait_until(lambda: frames_answered(9000.0), "ten frames of effects")
-        (child,) = _effects_children(pred.proc.pid)
+        children = _effects_children(pred.proc.pid)
+        assert len(children) == 2
+        (child,) = [k for k in children if Path(f"/proc/{k}/comm").read_text().strip() == PRIOR_NAME]
         effects = {to_sec(m.header.stamp) for m in probe.messages("/crowd/causal_effects")}
         forecasts = {to_sec(m.header.stamp) for m in probe.messages("/crowd/forecasts")}
         assert effects <= forecasts                       # each one the effects of a forecast frame
@@ -315,10 +318,10 @@ def test_an_effect_heads_prior_runs_in_a_child_and_the_head_beside_the_forecasts
                          "the prior passes in the diagnostics")
         os.kill(child, 9)
         killed_at = t
-        # Effects go on (a prior up to MAX_PRIOR_AGE old serves) and then come from a new child's priors.
-        probe.wait_until(lambda: frames_answered(killed_at + 2.0, 5), "effects after the restart")
+        # Effects go on (an older prior, else the whole pass) and the prior process is started anew.
+        probe.wait_until(lambda: frames_answered(killed_at + 2.0, 5), "effects after the kill")
         probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("prior_process_restarts") == "1",
                          "the restart in the diagnostics")
-        assert len(_effects_children(pred.proc.pid)) == 1
+        assert len(_effects_children(pred.proc.pid)) == 2
     finally:
         assert pred.stop() == 0

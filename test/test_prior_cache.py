@@ -9,17 +9,19 @@ def test_lookup_maps_the_prior_onto_the_frames_agents_by_id():
     cache = PriorCache(max_age=1.0)
     assert cache.lookup(0.0, [1, 2]) is None                        # nothing stored yet
     values = np.arange(3 * 3 * 2, dtype=np.float32).reshape(3, 3, 2)
-    cache.store(10.0, [30, 10, 20], values)
-    got = cache.lookup(10.5, [20, 40, 30])                         # 40 is new, 10 has gone
+    cache.store(10.0, [30, 10, 20], values, resets=2)
+    got = cache.lookup(10.5, [20, 40, 30], resets=2)               # 40 is new, 10 has gone
     assert got is not None and got.age == pytest.approx(0.5)
     np.testing.assert_array_equal(got.known, [True, False, True])
     np.testing.assert_array_equal(got.values[0, 2], values[2, 0])   # (20, 30) was stored at [2, 0]
     np.testing.assert_array_equal(got.values[2, 0], values[0, 2])
     np.testing.assert_array_equal(got.values[1], 0.0)
     np.testing.assert_array_equal(got.values[:, 1], 0.0)
-    assert cache.lookup(11.01, [20]) is None                        # too old
-    assert cache.lookup(9.9, [20]) is None                          # from after the frame: time went back
-    assert cache.lookup(10.2, []).values.shape == (0, 0, 2)
+    assert cache.lookup(11.01, [20], resets=2) is None              # too old
+    assert cache.lookup(9.9, [20], resets=2).age == pytest.approx(-0.1)   # from a newer frame: as good
+    assert cache.lookup(8.9, [20], resets=2) is None
+    assert cache.lookup(10.5, [20], resets=3) is None               # the histories were reset since
+    assert cache.lookup(10.2, [], resets=2).values.shape == (0, 0, 2)
 
 
 def test_a_prior_of_the_wrong_shape_is_refused():
@@ -48,10 +50,10 @@ def test_the_online_path_with_a_stale_prior_and_its_unknown_agents():
     old = _walk(online, 3.0, ids[:4], start[:4])
     cache = PriorCache()
     rows = online.effect_agents(old)
-    cache.store(old.stamp, old.ids[rows], predictor.rollout_prior(old.history[rows]))
+    cache.store(old.stamp, old.ids[rows], predictor.rollout_prior(old.history[rows]), old.resets)
     for t in (3.1, 3.2):
         window = online.add(t, ids, start + np.c_[np.full(5, 0.5 * t), np.zeros(5)])
-    prior = cache.lookup(window.stamp, window.ids)
+    prior = cache.lookup(window.stamp, window.ids, window.resets)
     assert prior is not None and prior.known.tolist() == [True, True, True, True, False]
     want = online.predict(window, prior)
     forecast, encoded = online.forecast_encoded(window)
@@ -66,3 +68,47 @@ def test_the_online_path_with_a_stale_prior_and_its_unknown_agents():
     fresh.store(window.stamp, window.ids, predictor.rollout_prior(window.history))
     np.testing.assert_allclose(online.effects_of(window, forecast, encoded, fresh.lookup(window.stamp, window.ids))
                                .effects, online.predict(window).effects, atol=1e-6)
+
+
+def test_effects_of_a_window_beyond_max_effect_agents_or_empty_runs_the_whole_pass():
+    from causal_predict_ros import Predictor
+    from causal_predict_ros.tracking.online import Limits, OnlinePredictor, Window
+    predictor = Predictor.load("synthetic_effect_head")
+    online = OnlinePredictor(predictor, limits=Limits(max_effect_agents=3))
+    ids = np.arange(5)
+    window = _walk(online, 3.2, ids, np.c_[np.arange(5) * 1.5, (np.arange(5) % 2) * 1.2])
+    cache = PriorCache()
+    cache.store(window.stamp, window.ids, predictor.rollout_prior(window.history), window.resets)
+    prior = cache.lookup(window.stamp, window.ids, window.resets)
+    forecast, encoded = online.forecast_encoded(window)
+    got = online.effects_of(window, forecast, encoded, prior)
+    want = online.predict(window, prior)
+    np.testing.assert_array_equal(got.effects, want.effects)
+    assert np.isfinite(got.effects).sum() == 3 * 2                  # the three nearest the centre only
+    empty = Window(0.0, np.zeros(0, np.int64), np.zeros((0, 8, 2)), np.zeros(2))
+    forecast, encoded = online.forecast_encoded(empty)
+    assert encoded is None
+    out = online.effects_of(empty, forecast, encoded, _empty_prior())
+    assert out.effects.shape == (0, 0) and out.forecasts.shape == (0, 12, 2)
+
+
+def _empty_prior():
+    from causal_predict_ros.tracking.prior_cache import StalePrior
+    return StalePrior(np.zeros((0, 0, 2), np.float32), np.zeros(0, bool), 0.0)
+
+
+def test_an_encoding_pickles_as_plain_arrays_and_back():
+    import pickle
+
+    import torch
+
+    from causal_predict_ros import Predictor
+    predictor = Predictor.load("synthetic_effect_head")
+    history = np.cumsum(np.random.default_rng(5).normal(0, 0.3, (4, 8, 2)), axis=1)
+    _, encoded = predictor.forecast_encoded(history)
+    again = pickle.loads(pickle.dumps(encoded))
+    for name in ("mu", "memory", "pairs", "valid"):
+        assert isinstance(getattr(again, name), torch.Tensor)
+        torch.testing.assert_close(getattr(again, name), getattr(encoded, name), rtol=0, atol=0)
+    prior = predictor.rollout_prior(history)
+    np.testing.assert_array_equal(predictor.head_effects(again, prior), predictor.head_effects(encoded, prior))

@@ -14,6 +14,8 @@ from pathlib import Path
 from causal_predict_ros.model import checkpoint
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
+NODE_PRIOR = (" (the node runs the head on nearly every frame with a rollout prior computed beside it, some frames old: "
+              "docs/interfaces.md, `predictor_node`)")
 
 
 def estimator_lines(model, targets: Path | None, shipped_as: str) -> tuple[str, str, dict]:
@@ -24,7 +26,7 @@ def estimator_lines(model, targets: Path | None, shipped_as: str) -> tuple[str, 
                  if model.cfg.effect_prior else "")
         how = (f"- Effects: its learned effect head (width {model.cfg.effect_head}{prior}), trained against the "
                f"simulator's present-removal labels; `Predictor.predict` and the predictor node use it unless told "
-               f"otherwise. The paper's removal estimator stays available (`estimator=\"removal\"`, node parameter "
+               f"otherwise{NODE_PRIOR if model.cfg.effect_prior else ''}. The paper's removal estimator stays available (`estimator=\"removal\"`, node parameter "
                f"`effect_estimator: removal`). What each estimates: docs/interfaces.md, \"Effect estimators\".")
     else:
         how = ("- Effects: the paper's removal estimator (forecast with and without each agent's history; "

@@ -13,7 +13,8 @@ from ..constants import EFFECT_ESTIMATORS
 from ..errors import ConfigError
 from ..sim.prior import prior_effects
 from . import allocator, checkpoint
-from .autobots import OBS, PRED, Forecaster
+from .autobots import PRED, Forecaster
+from .histories import check_history
 from .removal import removal_effects
 
 _PACKAGE = "causal_predict_ros"
@@ -59,6 +60,18 @@ class Encoded:
     pairs: torch.Tensor            # (B, N, T, N, 7) the pairs' geometry
     valid: torch.Tensor            # (B, N, T)
     anchor: np.ndarray             # (B, 1, 1, 2)
+
+    def __reduce__(self):
+        # Pickled as plain arrays: over a multiprocessing pipe torch's own reducers would move every
+        # tensor into shared memory and pass a file descriptor for each (the effects process gets one
+        # encoding a frame).
+        return _encoded_from_arrays, (self.history, self.mu.numpy(), self.memory.numpy(), self.pairs.numpy(),
+                                      self.valid.numpy(), self.anchor)
+
+
+def _encoded_from_arrays(history, mu, memory, pairs, valid, anchor) -> Encoded:
+    return Encoded(history, torch.from_numpy(mu), torch.from_numpy(memory), torch.from_numpy(pairs),
+                   torch.from_numpy(valid), anchor)
 
 
 @dataclass
@@ -111,16 +124,7 @@ class Predictor:
         model, metadata = checkpoint.load(resolve_model(path))
         return cls(model, metadata, estimator)
 
-    @staticmethod
-    def check_history(history, batched: bool = False) -> np.ndarray:
-        """A float64 copy of (N, 8, 2) histories, or (B, N, 8, 2) when batched; ValueError otherwise."""
-        h = np.array(history, dtype=np.float64, copy=True)
-        shape = "(B, N, 8, 2)" if batched else "(N, 8, 2)"
-        if h.ndim != (4 if batched else 3) or h.shape[-2:] != (OBS, 2):
-            raise ValueError(f"history must have shape {shape}, got {h.shape}")
-        if np.isinf(h).any():
-            raise ValueError("history contains inf values")
-        return h
+    check_history = staticmethod(check_history)
 
     @staticmethod
     def _tensors(h: np.ndarray):

@@ -56,10 +56,24 @@ def color(r, g, b, a=1.0) -> ColorRGBA:
     return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
 
 
-def effect_color(effect: float, scale: float = 0.5) -> ColorRGBA:
+EFFECT_SCALE = 0.5      # m: the effect drawn fully red
+
+
+def effect_color(effect: float, scale: float = EFFECT_SCALE) -> ColorRGBA:
     """Faint grey for no effect to opaque red at ``scale`` metres and above."""
     s = float(np.clip(effect / scale, 0.0, 1.0))
     return color(0.6 + 0.4 * s, 0.6 * (1 - s), 0.6 * (1 - s), 0.3 + 0.7 * s)
+
+
+_LEVELS = 32
+_PALETTE = [effect_color(k / _LEVELS * EFFECT_SCALE) for k in range(_LEVELS + 1)]
+
+
+def effect_colors(effects: np.ndarray) -> list[ColorRGBA]:
+    """effect_color of each effect (m), from a palette of 33 shared levels: a dense crowd's frame has
+    hundreds of causal links, and a colour message built for each cost as much as the forecasts."""
+    levels = np.rint(np.clip(np.asarray(effects, float) / EFFECT_SCALE, 0.0, 1.0) * _LEVELS).astype(int)
+    return [_PALETTE[k] for k in levels]
 
 
 def marker(header: Header, ns: str, marker_id: int, kind: int, scale: float, rgba: ColorRGBA) -> Marker:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2
@@ -18,6 +19,9 @@ from .common import to_sec
 RECORDED = {"/crowd/tracks": "sensor_msgs/msg/PointCloud2", "/crowd/forecasts": "sensor_msgs/msg/PointCloud2",
             "/crowd/causal_effects": "sensor_msgs/msg/PointCloud2",
             "/crowd/causal_effects_gt": "sensor_msgs/msg/PointCloud2"}
+# The predictor node's diagnostics the summary keeps (their last values): how its effects kept up.
+PREDICTOR_KEYS = ("frames_predicted", "frames_skipped", "frames_with_effects", "effect_frames_skipped",
+                  "effect_frames_without_prior", "prior_passes", "prior_age_p50_ms", "prior_age_p95_ms")
 
 
 class DemoMonitor(Node):
@@ -38,8 +42,17 @@ class DemoMonitor(Node):
         self.agents = 0
         self.last_tracks = None
         self.last_scene = None      # (ids, positions, forecasts by id) of the newest forecast, for the plot
+        self.predictor: dict[str, str] = {}
         for topic in RECORDED:
             self.create_subscription(PointCloud2, topic, lambda m, t=topic: self.on_message(t, m), 50)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == "predictor_node":
+                values = {kv.key: kv.value for kv in status.values if kv.key in PREDICTOR_KEYS}
+                with self.lock:
+                    self.predictor = values
 
     def on_message(self, topic: str, msg: PointCloud2) -> None:
         now = time.perf_counter()
@@ -80,5 +93,6 @@ class DemoMonitor(Node):
             s = self.scorer.summary()
             s.update(agents=self.agents, messages=dict(self.counts), latency_samples=len(self.latency),
                      effects_samples=len(self.effects_latency), **latency_percentiles("latency", self.latency),
-                     **latency_percentiles("effects_latency", self.effects_latency))
+                     **latency_percentiles("effects_latency", self.effects_latency),
+                     predictor_diagnostics=dict(self.predictor))
             return s

@@ -22,12 +22,6 @@ class Newest:
             self._item = item
             self._cond.notify()
 
-    @property
-    def waiting(self) -> bool:
-        """An item is there, not yet taken."""
-        with self._cond:
-            return self._item is not None
-
     def take(self):
         """Block until an item is there and return it; None once the mailbox is closed."""
         with self._cond:

@@ -1,7 +1,7 @@
 """predictor_node: forecasts and per-neighbour causal effects for the tracked crowd, at sensor rate.
 
 Every accepted tracks frame updates the id-keyed histories (tracking/history.py) and becomes the
-pending window. Two worker threads follow, each taking only the newest window waiting for it
+pending window. Worker threads follow, each taking only the newest window waiting for it
 (nodes/newest.py: a window replaced before a worker reached it is counted as skipped, so the node
 never queues stale work):
 - the forecast worker runs one forward pass and publishes forecasts and their markers at once, which
@@ -11,11 +11,11 @@ never queues stale work):
   a child process at a lower CPU priority (tracking/effects_process.py), and publishes every
   neighbour's effect and the causal-link markers. Effects therefore come at the rate the CPU allows
   (every frame for small crowds), never delaying the forecasts behind them;
-- except for an effect head that reads a rollout prior (the default model's): nine tenths of its pass
-  is the prior, so a prior worker keeps the newest prior computed in a child process of its own at a
-  lower priority, and the forecast worker, right after publishing a frame's forecasts, runs the head on
-  the same encoding with the newest prior there is (up to MAX_PRIOR_AGE old: tracking/prior_cache.py)
-  and publishes the effects too. The head costs a third of a forecast pass, so effects come with
+- for an effect head that reads a rollout prior (the default model's), whose pass is nine tenths
+  prior, a third worker keeps the newest prior computed in a child process of its own at the lowest
+  priority (tracking/prior_cache.py), the forecast worker keeps its pass's encoding, and the effects
+  process runs only the head on that encoding with the newest prior there is (up to MAX_PRIOR_AGE
+  old; without one, the whole pass). The head costs a third of a forecast pass, so effects come with
   nearly every frame, where the whole pass could follow only some.
 Malformed frames (bad layout, NaN or out-of-bound coordinates, duplicate ids, another frame_id, stamps
 going backwards) are rejected and counted; the node keeps serving the valid ones. Work per frame is
@@ -96,11 +96,11 @@ class PredictorNode(Node):
         # effect head's pass in the forecast worker, right after the forecasts, doubled their p95 latency
         # in the demo: 22 -> 44 ms, docs/notebook/2026-12-15-effect-head.md.)
         cfg = predictor.model.cfg
-        staged = effects and predictor.estimator == "head" and cfg.effect_prior > 0
+        stale_prior = effects and predictor.estimator == "head" and cfg.effect_prior > 0
         self.effects_process = EffectsProcess(resolve_model(model), threads, estimator=predictor.estimator) \
-            if effects and not staged else None
-        self.prior_process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps, threads) if staged else None
-        self.priors = PriorCache() if staged else None
+            if effects else None
+        self.prior_process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps, threads) if stale_prior else None
+        self.priors = PriorCache() if stale_prior else None
         history = TrackHistory(max_gap=max_gap, forget_after=forget, max_coordinate=limits.max_coordinate,
                                max_tracks=limits.max_tracks)
         self.online = OnlinePredictor(predictor, effects, history, effects_predictor=self.effects_process,
@@ -120,8 +120,7 @@ class PredictorNode(Node):
         # The newest window waiting for each worker, and what the diagnostics report.
         self.to_forecast, self.to_effects, self.to_prior = Newest(), Newest(), Newest()
         self.received = self.predicted = self.with_effects = self.rejected = self.stale = self.cut = 0
-        self.without_prior = 0                  # effects frames skipped: no prior recent enough yet
-        self.heads_skipped = 0                  # effects frames skipped: the next frame was waiting
+        self.without_prior = 0                  # head frames that had no recent prior: the whole pass ran
         self.closing = threading.Event()     # set first at shutdown: nothing is published after it
         self.arrivals = deque(maxlen=200)       # wall times of accepted frames
         self.latency = deque(maxlen=200)        # s from frame arrival to forecasts published
@@ -130,7 +129,7 @@ class PredictorNode(Node):
         self.agents = 0
         self.last_rejection = ""
         self.workers = [threading.Thread(target=self.forecast_work, name="forecasts", daemon=True)]
-        if self.effects_process is not None:
+        if effects:
             self.workers.append(threading.Thread(target=self.effects_work, name="effects", daemon=True))
         if self.prior_process is not None:
             self.workers.append(threading.Thread(target=self.prior_work, name="prior", daemon=True))
@@ -182,29 +181,26 @@ class PredictorNode(Node):
         while (job := self.to_forecast.take()) is not None:
             window, header, arrival = job
             out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
-            staged: list = []            # the forecast and its encoding, for the head (with a prior worker)
-            if not self.run_stage("forecast", lambda w=window, h=out_header, kept=staged: self.forecast_stage(
-                    w, h, kept)):
+            kept: list = []              # the forecast and its encoding, for the head (with a prior worker)
+            if not self.run_stage("forecast", lambda w=window, h=out_header, k=kept: self.forecast_stage(w, h, k)):
                 continue
             if self.closing.is_set():
                 return
             self.predicted += 1
             self.agents = len(window.ids)
             self.latency.append(time.perf_counter() - arrival)
-            if self.effects_process is not None:
-                self.to_effects.put(job)
+            if self.online.effects:
+                self.to_effects.put((*job, kept))
             if self.priors is not None:
                 self.to_prior.put(window)
-                if self.to_forecast.waiting:     # a newer frame's forecasts come first: no head for this one
-                    self.heads_skipped += 1
-                else:
-                    self.head_effects(window, *staged, out_header, arrival)
 
     def effects_work(self) -> None:
         while (job := self.to_effects.take()) is not None:
-            window, header, arrival = job
+            window, header, arrival, kept = job
             out_header = Header(stamp=header.stamp, frame_id=self.frame_id)
-            if self.run_stage("effects", lambda w=window, h=out_header: self.publish_effects(
+            if self.priors is not None:
+                self.head_effects(window, *kept, out_header, arrival)
+            elif self.run_stage("effects", lambda w=window, h=out_header: self.publish_effects(
                     self.online.predict(w), h)):
                 self.with_effects += 1
                 self.effects_latency.append(time.perf_counter() - arrival)
@@ -220,26 +216,33 @@ class PredictorNode(Node):
         self.publish_forecasts(result, header)
 
     def head_effects(self, window, forecast, encoded, header: Header, arrival: float) -> None:
-        """The effect head on the forecast pass's encoding, with the newest prior (forecast worker)."""
+        """The effect head on the forecast pass's encoding, with the newest prior, in the effects process
+        (effects worker); with no prior recent enough (the first frames, a slow or restarted prior
+        process), the whole pass there, which computes its own."""
         assert self.priors is not None
-        prior = self.priors.lookup(window.stamp, window.ids)
-        if prior is None:
-            self.without_prior += 1
-            return
-        if self.run_stage("effects", lambda: self.publish_effects(
-                self.online.effects_of(window, forecast, encoded, prior), header)):
+        used: list = []
+
+        def stage():
+            prior = self.priors.lookup(window.stamp, window.ids, window.resets)
+            if prior is None:
+                self.without_prior += 1
+                result = self.online.predict(window)
+            else:
+                used.append(prior.age)
+                result = self.online.effects_of(window, forecast, encoded, prior)
+            self.publish_effects(result, header)
+        if self.run_stage("effects", stage):
             self.with_effects += 1
             self.effects_latency.append(time.perf_counter() - arrival)
-            self.prior_age.append(prior.age)
+            self.prior_age.extend(used)
 
     def prior_work(self) -> None:
         assert self.prior_process is not None and self.priors is not None
         while (window := self.to_prior.take()) is not None:
-            rows = self.online.effect_agents(window)
-
-            def compute(w=window, rows=rows):
+            def compute(w=window):
+                rows = self.online.effect_agents(w)
                 values = self.prior_process.prior(w.history[rows])
-                self.priors.store(w.stamp, w.ids[rows], values)
+                self.priors.store(w.stamp, w.ids[rows], values, w.resets)
             self.run_stage("prior", compute)
 
     def run_stage(self, name: str, stage) -> bool:
@@ -281,10 +284,11 @@ class PredictorNode(Node):
     def link_markers_of(self, result, header: Header) -> list[Marker]:
         m = common.marker(header, "causal_links", 0, Marker.LINE_LIST, 0.04, common.color(1, 0, 0))
         i, j = np.nonzero(np.nan_to_num(result.effects) >= CAUSAL_MIN)     # causal links only
-        for a, b in zip(i, j):
-            m.points += [common.point(*result.positions[b], 0.1), common.point(*result.positions[a], 0.1)]
-            c = common.effect_color(result.effects[a, b])
-            m.colors += [c, c]
+        # One point message per agent and colours from a shared palette, reused by every link: built per
+        # link, the markers of a 37-agent frame took half as long as its forecasts.
+        at = [common.point(x, y, 0.1) for x, y in result.positions]
+        m.points = [p for a, b in zip(i.tolist(), j.tolist()) for p in (at[b], at[a])]
+        m.colors = [c for c in common.effect_colors(result.effects[i, j]) for _ in (0, 1)]
         out = self.link_markers.deletions(header, [0] if m.points else [])
         return out + [m] if m.points else out
 
@@ -299,7 +303,7 @@ class PredictorNode(Node):
                   "history_resets": self.online.history.resets,
                   **latency_ms("latency", list(self.latency)),
                   "frames_with_effects": self.with_effects,
-                  "effect_frames_skipped": self.to_effects.skipped + self.heads_skipped,
+                  "effect_frames_skipped": self.to_effects.skipped,
                   "effects_process_restarts": self.effects_process.restarts if self.effects_process else 0,
                   **latency_ms("effects_latency", list(self.effects_latency)),
                   "prior_passes": self.priors.stored if self.priors else 0,
@@ -314,7 +318,7 @@ class PredictorNode(Node):
         self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 
     def close(self) -> None:
-        """Stop the workers and the effects process while the ROS context is still valid."""
+        """Stop the workers and the effects and prior processes while the ROS context is still valid."""
         self.closing.set()
         for mailbox in (self.to_forecast, self.to_effects, self.to_prior):
             mailbox.close()

@@ -5,31 +5,49 @@ lower priority that holds the lock stalls every other thread of the node: a remo
 thousands of small calls, so that happens all the time. A process shares neither; it is loaded once,
 takes one history at a time over a pipe, and ends when its parent closes the pipe or dies.
 
-:class:`EffectsProcess` runs a Predictor's effects pass; :class:`PriorProcess` only an effect head's
-rollout prior (sim/prior.py: numba, no torch), which the node then hands to the effects pass of later
-frames (tracking/prior_cache.py).
+:class:`EffectsProcess` runs a Predictor's effects pass, or only the effect head on an encoding the
+parent computed for its forecasts; :class:`PriorProcess` only an effect head's rollout prior
+(sim/prior.py: numba, no model loaded), which the node then hands to the head of later frames
+(tracking/prior_cache.py).
 """
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import signal
 import threading
 import traceback
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import CausalPredictError, EffectsProcessError
-from ..model.predictor import Prediction
+
+if TYPE_CHECKING:       # not at run time: the prior process's child needs no model
+    from ..model.predictor import Prediction
+
+EFFECTS_NAME, PRIOR_NAME = "cp-effects", "cp-prior"     # the children's process names
 
 
-def _child_setup(niceness: int, threads: int) -> None:
+def _child_setup(niceness: int, threads: int, name: str) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C reaches the whole group: the parent decides
     os.nice(niceness)
+    _set_process_name(name)
     import numba
     # An effect head's rollout prior (numba) on as many threads as torch gets: its default, every core,
     # took the node's forecast p95 from 49 to 82 ms in the 37-agent demo (docs/results.md, "The live demo").
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
+
+
+def _set_process_name(name: str) -> None:
+    """The name ps, top and /proc/PID/comm show (Linux; elsewhere nothing): the children are otherwise
+    indistinguishable "python -c from multiprocessing.spawn import spawn_main"."""
+    try:
+        libc = ctypes.CDLL(None)
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)     # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
 
 
 def _answer(conn, compute) -> None:
@@ -48,7 +66,7 @@ def _answer(conn, compute) -> None:
 
 
 def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn) -> None:
-    _child_setup(niceness, threads)
+    _child_setup(niceness, threads, EFFECTS_NAME)
     from ..model import allocator
     from ..model.predictor import Predictor
     allocator.no_primitive_cache()                     # the removal pass's shapes change every call
@@ -62,17 +80,22 @@ def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn
         return
 
     def compute(request):
-        history, prior = request
+        kind, *args = request
+        if kind == "head":                             # the effect head on the parent's encoding
+            return predictor.head_effects(*args)
+        if kind != "predict":
+            raise ValueError(f"unknown request {kind!r}")
+        history, prior = args
         out = predictor.predict(history, effects=True, prior=prior)
         return out.forecasts, out.effects
     _answer(conn, compute)
 
 
 def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, conn) -> None:
-    _child_setup(niceness, threads)
-    from ..model.predictor import Predictor
+    _child_setup(niceness, threads, PRIOR_NAME)
+    from ..model.histories import check_history
     from ..sim.prior import prior_effects
-    _answer(conn, lambda history: prior_effects(Predictor.check_history(history)[None], guesses, steps)[0])
+    _answer(conn, lambda history: prior_effects(check_history(history)[None], guesses, steps)[0])
 
 
 class _Child:
@@ -148,9 +171,15 @@ class EffectsProcess(_Child):
         super().__init__(_serve_effects, (str(model), threads, niceness, estimator), "effects process")
 
     def predict(self, history, effects: bool = True, prior=None) -> Prediction:
+        from ..model.predictor import Prediction
         if not effects:
             raise ValueError("EffectsProcess only computes effects; use the Predictor for forecasts")
-        return Prediction(*self._call((history, prior)))
+        return Prediction(*self._call(("predict", history, prior)))
+
+    def head_effects(self, encoded, prior=None):
+        """:meth:`Predictor.head_effects` in the child: only the head runs there, on the encoding of the
+        parent's forecast pass (a few hundred kB over the pipe against the encoder's pass again)."""
+        return self._call(("head", encoded, prior))
 
 
 class PriorProcess(_Child):

@@ -56,6 +56,11 @@ class Window:
     history: np.ndarray    # (n, 8, 2), NaN where not observed
     centre: np.ndarray     # (2,) the point agents are kept nearest to
     cut: bool = False      # the frame had more than max_agents agents
+    resets: int = 0        # the histories' resets before this window (TrackHistory.resets)
+
+
+def _forecasts(window: Window, forecasts: np.ndarray) -> FrameResult:
+    return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), forecasts, None, None)
 
 
 def nearest(positions: np.ndarray, centre: np.ndarray, k: int) -> np.ndarray:
@@ -84,7 +89,8 @@ class OnlinePredictor:
     def __init__(self, predictor, effects: bool = True, history: TrackHistory | None = None,
                  effects_predictor=None, limits: Limits = Limits()):
         """``effects_predictor``: what computes the effects (default: ``predictor``; the node passes an
-        EffectsProcess), anything with ``predict(history, effects=True)``."""
+        EffectsProcess), anything with ``predict(history, effects=True, prior=None)`` and, for
+        :meth:`effects_of`, ``head_effects(encoded, prior)``."""
         self.predictor, self.effects, self.limits = predictor, effects, limits
         self.effects_predictor = effects_predictor or predictor
         self.associator = Associator(max_tracks=limits.max_tracks)
@@ -100,7 +106,7 @@ class OnlinePredictor:
         ids, hist = self.history.window()
         if centre is None:                      # the frame passed its checks: (n, 2) finite positions
             centre = frame_centre(np.asarray(positions, np.float64))
-        return Window(stamp, ids, hist, centre, cut)
+        return Window(stamp, ids, hist, centre, cut, self.history.resets)
 
     def update(self, stamp: float, ids, positions, robot=None) -> tuple[np.ndarray | None, bool]:
         """:meth:`add` without building the window (bag convert reads the histories its own way); returns
@@ -134,15 +140,14 @@ class OnlinePredictor:
 
     def forecast(self, window: Window) -> FrameResult:
         """Forecasts only (one forward pass): what a planner needs first."""
-        out = self.predictor.predict(window.history, effects=False)
-        return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, None, None)
+        return _forecasts(window, self.predictor.predict(window.history, effects=False).forecasts)
 
     def forecast_encoded(self, window: Window) -> tuple[FrameResult, Encoded | None]:
         """:meth:`forecast`, and the encoding it came from for :meth:`effects_of` (an effect head)."""
         if len(window.ids) == 0:
             return self.forecast(window), None
         out, encoded = self.predictor.forecast_encoded(window.history)
-        return FrameResult(window.stamp, window.ids, window.history[:, -1].copy(), out.forecasts, None, None), encoded
+        return _forecasts(window, out.forecasts), encoded
 
     def effects_of(self, window: Window, forecast: FrameResult, encoded: Encoded | None,
                    prior: StalePrior) -> FrameResult:
@@ -152,8 +157,8 @@ class OnlinePredictor:
         rows = self.effect_agents(window)
         if encoded is None or len(rows) < len(window.ids):
             return self.predict(window, prior)
-        return self._result(window, rows, forecast.forecasts, self.predictor.head_effects(encoded, prior.values),
-                            prior)
+        effects = self.effects_predictor.head_effects(encoded, prior.values)
+        return self._result(window, rows, forecast.forecasts, effects, prior)
 
     def effect_agents(self, window: Window) -> np.ndarray:
         """Rows of the window the effects pass runs on: the ``max_effect_agents`` nearest its centre."""

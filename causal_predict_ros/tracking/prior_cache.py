@@ -1,11 +1,13 @@
 """The newest rollout prior of an effect head (sim/prior.py), kept by track id.
 
 An effect head's pass is nine tenths rollout prior (docs/notebook/2026-12-20-effect-coverage.md), and
-the head barely notices a prior a frame or two old (docs/notebook/2026-12-20-stale-prior.md). So the
-predictor node computes the prior in a process of its own at the rate the CPU allows and runs the head,
-which is as cheap as a forecast, on every frame with the newest prior there is: :meth:`PriorCache.lookup`
-maps it onto the frame's agents by id. An agent the prior has not seen gets no effects (neither its
-own nor on others) until a newer prior has it.
+a prior a frame or two old costs the head little in a dense crowd and some ranking in an open one
+(docs/notebook/2026-12-20-stale-prior.md). So the predictor node computes the prior in a process of its
+own at the rate the CPU allows and runs the head, a third of a forecast pass, on nearly every frame with
+the newest prior there is: :meth:`PriorCache.lookup` maps it onto the frame's agents by id. An agent the
+prior has not seen gets no effects (neither on it nor of it) until a newer prior has it; its pairs read
+a prior of 0, which also reaches the head's paths through third agents. A prior from before the track
+histories were last reset (time jumped) is never used.
 """
 from __future__ import annotations
 
@@ -27,31 +29,33 @@ class StalePrior:
 class PriorCache:
     def __init__(self, max_age: float = MAX_PRIOR_AGE):
         self.max_age = max_age
-        self._latest: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._latest: tuple[float, int, np.ndarray, np.ndarray] | None = None
         self._lock = threading.Lock()
         self.stored = 0
 
-    def store(self, stamp: float, ids, values) -> None:
-        """The prior (n, n, guesses) of the agents ``ids`` (n,), from the tracks at ``stamp``."""
+    def store(self, stamp: float, ids, values, resets: int = 0) -> None:
+        """The prior (n, n, guesses) of the agents ``ids`` (n,), from the tracks at ``stamp``, after the
+        histories' ``resets``-th reset (TrackHistory.resets)."""
         ids = np.asarray(ids).reshape(-1)
         values = np.asarray(values)
         if values.shape[:2] != (len(ids), len(ids)) or values.ndim != 3:
             raise ValueError(f"prior must be ({len(ids)}, {len(ids)}, guesses), got {values.shape}")
         order = np.argsort(ids, kind="stable")
         with self._lock:
-            self._latest = (float(stamp), ids[order], values[np.ix_(order, order)])
+            self._latest = (float(stamp), int(resets), ids[order], values[np.ix_(order, order)])
             self.stored += 1
 
-    def lookup(self, stamp: float, ids) -> StalePrior | None:
-        """The newest prior for the agents ``ids`` at ``stamp``; None when there is none, when it is older
-        than ``max_age``, or when it is from after ``stamp`` (time went back: a replay restarted)."""
+    def lookup(self, stamp: float, ids, resets: int = 0) -> StalePrior | None:
+        """The newest prior for the agents ``ids`` at ``stamp``; None when there is none, when it is more
+        than ``max_age`` from ``stamp`` (either way: the prior worker may have taken a newer frame than
+        the one asked about), or when the histories were reset since (``resets`` differs)."""
         with self._lock:
             latest = self._latest
         if latest is None:
             return None
-        then, stored_ids, stored = latest
+        then, stored_resets, stored_ids, stored = latest
         age = float(stamp) - then
-        if not 0.0 <= age <= self.max_age:
+        if stored_resets != resets or abs(age) > self.max_age:
             return None
         ids = np.asarray(ids).reshape(-1)
         at = np.minimum(np.searchsorted(stored_ids, ids), max(len(stored_ids) - 1, 0))

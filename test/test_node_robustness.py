@@ -1,5 +1,5 @@
 """predictor_node as a robot stack meets it, over Fast DDS on loopback: a hostile stream between the frames
-of a valid crowd, SIGINT in the middle of a removal pass, a namespace and remaps, a best-effort tracker."""
+of a valid crowd, SIGINT in the middle of an effects or prior pass, a namespace and remaps, a best-effort tracker."""
 import os
 import signal
 import threading
@@ -7,12 +7,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2, PointField
 
 from causal_predict_ros.io import table
 from causal_predict_ros.nodes.common import to_sec
+from causal_predict_ros.tracking.effects_process import EFFECTS_NAME, PRIOR_NAME
 from ros_probe import ENV, NodeProcess, diagnostic, tracks_cloud
 
 CROWD_IDS = np.arange(1, 13)
@@ -168,11 +170,10 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         assert pred.stop() == 0
 
 
-def _effects_child(pid: int) -> int:
-    """The node's effects process (multiprocessing also starts a resource tracker beside it)."""
+def _child_named(pid: int, name: str) -> int:
+    """The node's child process of that name (tracking/effects_process.py names them)."""
     kids = [int(c) for task in Path(f"/proc/{pid}/task").glob("*") for c in (task / "children").read_text().split()]
-    (child,) = [k for k in kids if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()
-                and b"resource_tracker" not in Path(f"/proc/{k}/cmdline").read_bytes()]
+    (child,) = [k for k in kids if Path(f"/proc/{k}/comm").read_text().strip() == name]
     return child
 
 
@@ -182,20 +183,24 @@ def _cpu_seconds(pid: int) -> float:
 
 
 def _computing(pid: int) -> bool:
-    """The process used CPU in the last 50 ms (a removal pass is running)."""
+    """The process used CPU in the last 50 ms (a pass is running)."""
     before = _cpu_seconds(pid)
     time.sleep(0.05)
     return _cpu_seconds(pid) > before
 
 
-def test_sigint_in_the_middle_of_a_removal_pass_shuts_down_without_errors(probe):
+@pytest.mark.parametrize("estimator, busy", [("removal", EFFECTS_NAME), ("model", PRIOR_NAME)])
+def test_sigint_in_the_middle_of_a_pass_shuts_down_without_errors(probe, estimator, busy):
+    """The removal pass in the effects process, or the default head's prior in the prior process (the
+    long passes of either layout), interrupted by SIGINT."""
     probe.listen("/crowd/causal_effects", PointCloud2)
+    probe.clear("/crowd/causal_effects")                 # the other case's node published there too
     sim = NodeProcess("simulator_node", ENV, scenario="density", publish_clock=True, real_time_factor=1.0, seed=1)
-    pred = NodeProcess("predictor_node", ENV, use_sim_time=True)
+    pred = NodeProcess("predictor_node", ENV, use_sim_time=True, effect_estimator=estimator)
     try:
         probe.wait_until(lambda: len(probe.messages("/crowd/causal_effects")) >= 3, "effects of the dense crowd")
-        child = _effects_child(pred.proc.pid)
-        probe.wait_until(lambda: _computing(child), "a removal pass in the effects process")
+        child = _child_named(pred.proc.pid, busy)
+        probe.wait_until(lambda: _computing(child), f"a pass in {busy}")
         pred.proc.send_signal(signal.SIGINT)
         code, err = pred.finish()
         assert code == 0, err

@@ -14,8 +14,8 @@ never queues stale work):
 - for an effect head that reads a rollout prior (the default model's), whose pass is nine tenths
   prior, a third worker keeps the newest prior computed in a child process of its own at the lowest
   priority (tracking/prior_cache.py), the forecast worker keeps its pass's encoding, and the effects
-  process runs only the head on that encoding with the newest prior there is (up to MAX_PRIOR_AGE
-  old; without one, the whole pass). The head costs a third of a forecast pass, so effects come with
+  process runs only the head on that encoding with the newest prior there is (within MAX_PRIOR_AGE
+  of the frame; without one, the whole pass). The head costs a third of a forecast pass, so effects come with
   nearly every frame, where the whole pass could follow only some.
 Malformed frames (bad layout, NaN or out-of-bound coordinates, duplicate ids, another frame_id, stamps
 going backwards) are rejected and counted; the node keeps serving the valid ones. Work per frame is

@@ -197,15 +197,22 @@ class Predictor:
         if len(h) == 0:
             raise ValueError("forecast_encoded needs at least one agent")
         encoded = self._encode(h[None])
-        return Prediction(self._world(encoded.mu[0].double().numpy(), h, encoded.anchor[0]), None), encoded
+        return Prediction(self._forecasts_of(encoded), None), encoded
 
     def head_effects(self, encoded: Encoded, prior=None) -> np.ndarray:
         """Effects (N, N) as :meth:`predict` returns them, from :meth:`forecast_encoded`'s encoding;
         ``prior`` as for :meth:`predict`."""
-        h = encoded.history[0]
         if prior is not None:
-            prior = self._check_prior(prior, len(h))[None]
-        return self._effects_out(self._head(encoded, prior)[0], h)
+            prior = self._check_prior(prior, encoded.history.shape[1])
+        return self._effects_of(encoded, prior)
+
+    def _forecasts_of(self, encoded: Encoded) -> np.ndarray:
+        """World forecasts (N, 12, 2) of a one-scene encoding."""
+        return self._world(encoded.mu[0].double().numpy(), encoded.history[0], encoded.anchor[0])
+
+    def _effects_of(self, encoded: Encoded, prior: np.ndarray | None) -> np.ndarray:
+        """Published effects (N, N) of a one-scene encoding, with a checked prior (N, N, guesses) or None."""
+        return self._effects_out(self._head(encoded, None if prior is None else prior[None])[0], encoded.history[0])
 
     @staticmethod
     def _world(mu: np.ndarray, h: np.ndarray, anchor) -> np.ndarray:
@@ -262,11 +269,8 @@ class Predictor:
             return Prediction(self._world(self._forward(h[None])[0], h, 0.0), None)
         if self.estimator == "head":
             encoded = self._encode(h[None])
-            mu, gap, anchor = encoded.mu[0], self._head(encoded, None if prior is None else prior[None])[0], \
-                encoded.anchor[0]
-        else:
-            hist, valid, anchors = self._tensors(h[None])
-            anchor = anchors[0]
-            with torch.inference_mode():
-                mu, gap = removal_effects(self.model, hist, valid)
-        return Prediction(self._world(mu.double().numpy(), h, anchor), self._effects_out(gap, h))
+            return Prediction(self._forecasts_of(encoded), self._effects_of(encoded, prior))
+        hist, valid, anchor = self._tensors(h[None])
+        with torch.inference_mode():
+            mu, gap = removal_effects(self.model, hist, valid)
+        return Prediction(self._world(mu.double().numpy(), h, anchor[0]), self._effects_out(gap, h))

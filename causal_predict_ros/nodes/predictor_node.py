@@ -15,8 +15,8 @@ never queues stale work):
   prior, a third worker keeps the newest prior computed in a child process of its own at the lowest
   priority (tracking/prior_cache.py), the forecast worker keeps its pass's encoding, and the effects
   process runs only the head on that encoding with the newest prior there is (within MAX_PRIOR_AGE
-  of the frame; without one, the whole pass). The head costs a third of a forecast pass, so effects come with
-  nearly every frame, where the whole pass could follow only some.
+  of the frame; without one, the whole pass). The head costs half a forecast pass or less, so effects
+  come with nearly every frame, where the whole pass could follow only some.
 Malformed frames (bad layout, NaN or out-of-bound coordinates, duplicate ids, another frame_id, stamps
 going backwards) are rejected and counted; the node keeps serving the valid ones. Work per frame is
 bounded (``max_agents``, ``max_effect_agents``: tracking/online.py). Outputs carry the stamp of the

@@ -3,7 +3,7 @@
 An effect head's pass is nine tenths rollout prior (docs/notebook/2026-12-20-effect-coverage.md), and
 a prior a frame or two old costs the head little in a dense crowd and some ranking in an open one
 (docs/notebook/2026-12-20-stale-prior.md). So the predictor node computes the prior in a process of its
-own at the rate the CPU allows and runs the head, a third of a forecast pass, on nearly every frame with
+own at the rate the CPU allows and runs the head, half a forecast pass or less, on nearly every frame with
 the newest prior there is: :meth:`PriorCache.lookup` maps it onto the frame's agents by id. An agent the
 prior has not seen gets no effects (neither on it nor of it) until a newer prior has it; its pairs read
 a prior of 0, which also reaches the head's paths through third agents. A prior from before the track

@@ -1,6 +1,7 @@
 """Cost of the effect head's pass (and of its rollout prior alone) on the live density crowd, at the prior's
-ORCA steps a frame, against forecasts alone: 37 agents, ten pasts one frame apart after a 30 s warm-up,
-one torch and one numba thread (what the node's effects process runs), medians.
+ORCA steps a frame, against forecasts alone and against the head alone on a forecast pass's encoding
+with a given prior (the node's layout since 2026-12-20): 37 agents, ten pasts one frame apart after a
+30 s warm-up, one torch and one numba thread (what the node's effects process runs), medians.
 
     .venv/bin/python docs/notebook/probes/effect_pass_cost.py [--model synthetic_effect_head]
 """
@@ -36,7 +37,12 @@ def main() -> None:
         p = median_ms(lambda h, s=steps: prior.prior_effects(h[None], trained.effect_prior, s), histories)
         full = median_ms(lambda h: predictor.predict(h, effects=True), histories)
         print(f"{steps} steps a frame: prior {p:.0f} ms, forecasts and effects {full:.0f} ms")
+    predictor.model.cfg = trained
     print(f"forecasts alone {median_ms(lambda h: predictor.predict(h, effects=False), histories):.0f} ms")
+    # The node's layout: the head alone, on the forecast pass's encoding, with a prior given.
+    staged = [(predictor.forecast_encoded(h)[1], predictor.rollout_prior(h)) for h in histories]
+    head = median_ms(lambda x: predictor.head_effects(*x), staged)
+    print(f"the head alone on an encoding, prior given: {head:.1f} ms")
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from causal_predict_ros.tracking.effects_process import EFFECTS_NAME, PRIOR_NAME
 from ros_probe import ENV, NodeProcess, diagnostic, tracks_cloud
 
 CROWD_IDS = np.arange(1, 13)
-RSS_LIMIT_MB = 1500          # predictor and effects process together, over the whole hostile stream
+RSS_LIMIT_MB = 1400          # the node and its child processes together, over the whole hostile stream
 
 
 def _diagnostic(probe, topic="/diagnostics"):
@@ -81,7 +81,7 @@ class Hostile:
 
 
 def _rss_mb(pid) -> dict[int, float]:
-    """Resident size (MB) of a process and of each of its descendants (the effects process,
+    """Resident size (MB) of a process and of each of its descendants (the effects and prior processes,
     multiprocessing's resource tracker)."""
     out, todo = {}, [pid]
     while todo:

@@ -50,6 +50,15 @@ def test_core_imports_no_rclpy():
     assert r.stdout.strip() == "False"
 
 
+def test_node_module_imports_no_torch():
+    # The node's child processes begin by importing the module that started the node (multiprocessing's
+    # spawn): with torch in it, the prior process (which runs no model) held a third of the node's memory.
+    code = "import sys; import causal_predict_ros.nodes.predictor_node; print('torch' in sys.modules)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "False"
+
+
 def test_parameter_files_name_only_declared_parameters():
     import re
 

@@ -51,7 +51,6 @@ from ..errors import CausalPredictError, ConfigError, FrameError, ParameterError
 from ..evaluation.latency import latency_percentiles
 from ..io import crowd as tables
 from ..io import table
-from ..model.predictor import Predictor, resolve_model
 from ..tracking.effects_process import EffectsProcess, PriorProcess
 from ..tracking.history import MAX_COORDINATE, StaleFrame, TrackHistory
 from ..tracking.online import Limits, OnlinePredictor
@@ -87,6 +86,10 @@ class PredictorNode(Node):
             max_coordinate=common.declare(self, "max_coordinate", MAX_COORDINATE, "a frame with |x| or |y| above "
                                           "this (m) is rejected", low=1.0, high=1e9))
         estimator = common.declare(self, "effect_estimator", "model", EFFECT_ESTIMATOR_HELP, choices=EFFECT_ESTIMATORS)
+        # torch is imported here, not with the module: the node's child processes start by importing the
+        # module that started the node (multiprocessing's spawn), and the prior process needs no torch
+        # (it was a third of the node's resident memory there).
+        from ..model.predictor import Predictor, resolve_model
         try:
             predictor = Predictor.load(model, threads=threads, estimator=estimator)
         except ConfigError as e:                # an estimator the model cannot run (not a bad model file)

@@ -11,7 +11,7 @@ from causal_predict_ros.bags.evaluate import evaluate
 from causal_predict_ros.io import crowd, table
 from causal_predict_ros.sim import dataset
 from causal_predict_ros.sim.scene_set import PresentRemoval, load_scenes
-from helpers import run_cli
+from helpers import run_cli, run_cli_here
 
 T0 = 1000.0
 
@@ -161,7 +161,7 @@ def test_bad_input_is_one_line_and_leaves_nothing(tmp_path, case):
             out.mkdir()
         if case == "unwritable":
             out = tmp_path / "no" / "such" / "folder"
-    r = run_cli("bag", "convert", bag, "--out", out, "--quiet")
+    r = run_cli_here("bag", "convert", bag, "--out", out, "--quiet")
     assert r.returncode == 2, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("causal-predict: error:"), r.stderr
     assert not out.exists() or case == "exists"

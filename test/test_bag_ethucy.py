@@ -9,7 +9,7 @@ from causal_predict_ros.bags import bagio
 from causal_predict_ros.errors import UsageError
 from causal_predict_ros.ethucy.files import read_scene, segments, tracks
 from causal_predict_ros.io import crowd
-from helpers import run_cli
+from helpers import run_cli, run_cli_here
 
 ROOT = Path(__file__).resolve().parents[1]
 ETHUCY = ROOT.parent / "shared" / "data" / "ethucy"     # not in a user's clone: those tests skip
@@ -85,7 +85,7 @@ def test_malformed_file_is_a_one_line_error_naming_the_line(tmp_path, case):
         read_scene(path)
     assert "\n" not in str(e.value)
     assert str(e.value).startswith(f"{path}:{line}:" if line else f"{path}:")
-    r = run_cli("bag", "from-ethucy", path, "--out", tmp_path / "bag")
+    r = run_cli_here("bag", "from-ethucy", path, "--out", tmp_path / "bag")
     assert reason in one_line_error(r)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.txt"]
 

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import run_cli
+from helpers import run_cli, run_cli_here
 
 BAGS = Path(__file__).resolve().parents[1] / "bags"
 
@@ -47,6 +47,6 @@ def test_bad_bags_are_one_line(tmp_path, command, case):
         bag.mkdir()
         (bag / "notes.txt").write_text("hello")
     extra = ["--model", "synthetic_ranking", "--json", tmp_path / "e.json"] if command == "eval" else []
-    r = run_cli("bag", command, bag, *extra)
+    r = run_cli_here("bag", command, bag, *extra)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not (tmp_path / "e.json").exists()

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from helpers import run_cli
+from helpers import run_cli, run_cli_here
 
 
 def _scenes(path, **override):
@@ -55,7 +55,7 @@ def test_bad_input_one_line_error_no_output(tmp_path, case):
     elif case != "missing file":
         _scenes(path, **BAD[case])
     out = tmp_path / "out.npz"
-    r = run_cli("sim", "run", "--input", path, "--output", out)
+    r = run_cli_here("sim", "run", "--input", path, "--output", out)
     assert r.returncode != 0
     assert "Traceback" not in r.stderr
     lines = r.stderr.strip().splitlines()

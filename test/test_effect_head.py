@@ -12,7 +12,7 @@ from causal_predict_ros.model.autobots import Forecaster, ModelConfig
 from causal_predict_ros.model.removal import removal_effects
 from causal_predict_ros.sim.dataset import generate
 from causal_predict_ros.train import config as train_config
-from helpers import run_cli
+from helpers import run_cli_here
 
 TINY = {"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16], "social_radius": [3.0, 1.5],
         "decoder_layers": 1}
@@ -108,7 +108,7 @@ def _train(tmp_path, data, out, **settings):
            "batch_size": 8, "val_scenes": 8, "model": {**TINY, "effect_head": 32}, **settings}
     path = tmp_path / f"{out}.json"
     path.write_text(json.dumps(cfg))
-    return run_cli("train", "--config", path, "--out", tmp_path / out, "--quiet")
+    return run_cli_here("train", "--config", path, "--out", tmp_path / out, "--quiet")
 
 
 def test_training_the_head_from_a_model_without_one(tmp_path, data):
@@ -128,12 +128,12 @@ def test_training_the_head_from_a_model_without_one(tmp_path, data):
     assert r.returncode == 0, r.stderr[-2000:]
     losses = [float(row.split(",")[4]) for row in (tmp_path / "learns" / "metrics.csv").read_text().split()[1:]]
     assert losses[-1] < losses[0]
-    r = run_cli("eval", "--model", tmp_path / "learns" / "best.pt", "--data", data / "val", "--json",
+    r = run_cli_here("eval", "--model", tmp_path / "learns" / "best.pt", "--data", data / "val", "--json",
                 tmp_path / "eval.json", "--threads", "1")
     assert r.returncode == 0, r.stderr[-2000:]
     result = json.loads((tmp_path / "eval.json").read_text())
     assert result["estimator"] == "head" and result["ace"] is not None and result["auc"] is not None
-    r = run_cli("eval", "--model", plain, "--data", data / "val", "--estimator", "head", "--json",
+    r = run_cli_here("eval", "--model", plain, "--data", data / "val", "--estimator", "head", "--json",
                 tmp_path / "no.json")
     assert r.returncode == 2 and "effect head" in r.stderr and not (tmp_path / "no.json").exists()
 

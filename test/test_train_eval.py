@@ -1,4 +1,5 @@
-"""``causal-predict train`` and ``eval`` end to end on a tiny dataset and model."""
+"""``causal-predict train`` and ``eval`` end to end on a tiny dataset and model (the command line's main() in
+this process: test_bag_convert.py and test_ethucy.py run them as a user would, in processes of their own)."""
 import csv
 import json
 import os
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 from causal_predict_ros.sim.dataset import generate
-from helpers import run_cli
+from helpers import run_cli_here
 
 TINY = '{"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}'
 
@@ -39,7 +40,7 @@ def _rows(run):
 def test_train_each_method(tmp_path, data, method):
     run = tmp_path / "run"
     extra = {"effect_weight": 100.0} if method == "counterfactual" else {}
-    r = run_cli("train", "--config", _config(tmp_path, data, method, **extra), "--out", run, "--set",
+    r = run_cli_here("train", "--config", _config(tmp_path, data, method, **extra), "--out", run, "--set",
                 f"model={TINY}", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     assert (run / "best.pt").exists() and (run / "last.pt").exists()
@@ -54,9 +55,9 @@ def test_frozen_projection_head_keeps_its_initial_weights(tmp_path, data):
 
     from causal_predict_ros.model import checkpoint
     first, frozen = tmp_path / "first", tmp_path / "frozen"
-    r = run_cli("train", "--config", _config(tmp_path, data), "--out", first, "--set", f"model={TINY}", "--quiet")
+    r = run_cli_here("train", "--config", _config(tmp_path, data), "--out", first, "--set", f"model={TINY}", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
-    r = run_cli("train", "--config", _config(tmp_path, data, "ranking", init=str(first / "last.pt"), lr=1e-2),
+    r = run_cli_here("train", "--config", _config(tmp_path, data, "ranking", init=str(first / "last.pt"), lr=1e-2),
                 "--out", frozen, "--set", f"model={TINY}", "--set", "freeze_projection=true", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     before, after = (checkpoint.load(run / "last.pt")[0].state_dict() for run in (first, frozen))
@@ -64,7 +65,7 @@ def test_frozen_projection_head_keeps_its_initial_weights(tmp_path, data):
         if name.startswith("projection."):
             assert torch.equal(before[name], after[name]), name
     assert not torch.equal(before["embed.weight"], after["embed.weight"])
-    r = run_cli("train", "--config", _config(tmp_path, data, "ranking", init=str(first / "last.pt"), epochs=2),
+    r = run_cli_here("train", "--config", _config(tmp_path, data, "ranking", init=str(first / "last.pt"), epochs=2),
                 "--out", frozen, "--set", f"model={TINY}", "--resume", "--quiet")     # head no longer frozen
     assert r.returncode != 0 and "freeze_projection" in r.stderr and "Traceback" not in r.stderr
 
@@ -89,19 +90,20 @@ def test_counterfactual_sample_always_holds_a_causal_and_a_non_causal_neighbour(
 def test_resume_continues_and_eval_reports(tmp_path, data):
     run = tmp_path / "run"
     cfg = _config(tmp_path, data)
-    assert run_cli("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--quiet").returncode == 0
-    r = run_cli("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=2", "--resume",
+    assert run_cli_here("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--quiet").returncode == 0
+    r = run_cli_here("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=2", "--resume",
                 "--set", "keep_epochs=true", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     assert [row["epoch"] for row in _rows(run)] == ["1", "2"]
     assert (run / "epoch_2.pt").exists() and not (run / "epoch_1.pt").exists()   # kept from when asked
     (run / "metrics.csv").write_text("")              # a log whose header never reached the disk
-    r = run_cli("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=3", "--resume",
+    r = run_cli_here("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=3", "--resume",
                 "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     assert [row["epoch"] for row in _rows(run)] == ["3"]
     out = tmp_path / "eval.json"
-    r = run_cli("eval", "--model", run / "best.pt", "--data", data / "val", "--json", out, "--plots", tmp_path / "p")
+    r = run_cli_here("eval", "--model", run / "best.pt", "--data", data / "val", "--json", out,
+                     "--plots", tmp_path / "p")
     assert r.returncode == 0, r.stderr[-2000:]
     metrics = json.loads(out.read_text())
     assert {"ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic", "auc", "spearman"} <= set(metrics)
@@ -116,20 +118,20 @@ def test_bad_config_one_line_error(tmp_path, content, message):
     cfg = tmp_path / "c.yaml"
     if content is not None:
         cfg.write_text(content)
-    r = run_cli("train", "--config", cfg, "--out", tmp_path / "run")
+    r = run_cli_here("train", "--config", cfg, "--out", tmp_path / "run")
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
 def test_bad_dataset_one_line_error(tmp_path, data):
-    r = run_cli("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "nope")),
+    r = run_cli_here("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "nope")),
                 "--out", tmp_path / "r")
     assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "shard_00000.npz").write_text("not a shard")
-    r = run_cli("eval", "--model", "nope.pt", "--data", tmp_path / "junk")
+    r = run_cli_here("eval", "--model", "nope.pt", "--data", tmp_path / "junk")
     assert r.returncode == 2 and "Traceback" not in r.stderr
-    r = run_cli("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "junk")),
+    r = run_cli_here("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "junk")),
                 "--out", tmp_path / "r")
     assert r.returncode == 2 and "not a dataset shard" in r.stderr and "Traceback" not in r.stderr
 

@@ -91,14 +91,14 @@ def test_resume_continues_and_eval_reports(tmp_path, data):
     run = tmp_path / "run"
     cfg = _config(tmp_path, data)
     assert run_cli_here("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--quiet").returncode == 0
-    r = run_cli_here("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=2", "--resume",
-                "--set", "keep_epochs=true", "--quiet")
+    r = run_cli_here("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=2",
+                     "--resume", "--set", "keep_epochs=true", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     assert [row["epoch"] for row in _rows(run)] == ["1", "2"]
     assert (run / "epoch_2.pt").exists() and not (run / "epoch_1.pt").exists()   # kept from when asked
     (run / "metrics.csv").write_text("")              # a log whose header never reached the disk
-    r = run_cli_here("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=3", "--resume",
-                "--quiet")
+    r = run_cli_here("train", "--config", cfg, "--out", run, "--set", f"model={TINY}", "--set", "epochs=3",
+                     "--resume", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     assert [row["epoch"] for row in _rows(run)] == ["3"]
     out = tmp_path / "eval.json"
@@ -109,6 +109,26 @@ def test_resume_continues_and_eval_reports(tmp_path, data):
     assert {"ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic", "auc", "spearman"} <= set(metrics)
     assert metrics["ade"] > 0 and metrics["ace"] >= 0 and 0 <= metrics["auc"] <= 1 and -1 <= metrics["spearman"] <= 1
     assert (tmp_path / "p" / "effects.png").exists() and (tmp_path / "p" / "forecasts.png").exists()
+
+
+def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, data):
+    # Contrastive: dropout and the loss's own generator both draw random numbers in every step.
+    import torch
+
+    from causal_predict_ros.model import checkpoint
+    cfg = _config(tmp_path, data, "contrastive", epochs=2)
+
+    def train(out, *more):
+        r = run_cli_here("train", "--config", cfg, "--out", tmp_path / out, "--set", f"model={TINY}", "--quiet", *more)
+        assert r.returncode == 0, r.stderr[-2000:]
+        return tmp_path / out
+    straight = train("straight")
+    train("resumed", "--set", "epochs=1")
+    resumed = train("resumed", "--resume")
+    a, b = (checkpoint.load(run / "last.pt")[0].state_dict() for run in (straight, resumed))
+    for name in a:
+        assert torch.equal(a[name], b[name]), name
+    assert _rows(straight)[1]["loss"] == _rows(resumed)[1]["loss"]
 
 
 @pytest.mark.parametrize("content, message", [
@@ -125,14 +145,14 @@ def test_bad_config_one_line_error(tmp_path, content, message):
 
 def test_bad_dataset_one_line_error(tmp_path, data):
     r = run_cli_here("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "nope")),
-                "--out", tmp_path / "r")
+                     "--out", tmp_path / "r")
     assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "shard_00000.npz").write_text("not a shard")
     r = run_cli_here("eval", "--model", "nope.pt", "--data", tmp_path / "junk")
     assert r.returncode == 2 and "Traceback" not in r.stderr
     r = run_cli_here("train", "--config", _config(tmp_path, data, train_data=str(tmp_path / "junk")),
-                "--out", tmp_path / "r")
+                     "--out", tmp_path / "r")
     assert r.returncode == 2 and "not a dataset shard" in r.stderr and "Traceback" not in r.stderr
 
 

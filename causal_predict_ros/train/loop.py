@@ -242,7 +242,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         model.projection.requires_grad_(False)
     optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,
                                  weight_decay=cfg.weight_decay)
-    start_epoch, best = 0, {"value": float("inf")}
+    start_epoch, best, resumed_rng = 0, {"value": float("inf")}, None
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
     last = out / "last.pt"
@@ -259,6 +259,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
             raise ConfigError(f"{last}: its optimiser state does not fit this run's trainable parameters "
                               f"(was freeze_projection changed?)") from None
         start_epoch, best = int(blob["extra"]["epoch"]), dict(blob["extra"]["best"])
+        resumed_rng = blob["extra"].get("torch_rng")          # absent in checkpoints before 2026-12-20
     elif rank == 0:
         write_json(out / "config.json", cfg.to_dict())
     train_sizes = train.sizes() if cfg.size_buckets else None
@@ -267,6 +268,12 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         objective = torch.nn.parallel.DistributedDataParallel(objective, find_unused_parameters=True)
     log_file, log = _open_log(out / "metrics.csv", resume) if rank == 0 else (None, None)
     generator = torch.Generator().manual_seed(cfg.seed + rank)
+    if resumed_rng is not None and world == 1:
+        # Dropout draws from torch's global generator, the contrastive loss from this one: both go on
+        # where the interrupted run left them, so that a resumed run ends where an uninterrupted one does.
+        # (Under torchrun only rank 0's states are saved: the ranks then start theirs anew.)
+        torch.set_rng_state(resumed_rng["global"])
+        generator.set_state(resumed_rng["loss"])
     from tqdm import tqdm
     try:
         for epoch in range(start_epoch, cfg.epochs):
@@ -313,8 +320,9 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
             if value < best["value"]:
                 best = {"value": value, "epoch": epoch + 1}
                 checkpoint.save(out / "best.pt", model, meta)
-            checkpoint.save(last, model, meta, extra={"optimiser": optimiser.state_dict(), "epoch": epoch + 1,
-                                                      "best": best})
+            checkpoint.save(last, model, meta, extra={
+                "optimiser": optimiser.state_dict(), "epoch": epoch + 1, "best": best,
+                "torch_rng": {"global": torch.get_rng_state(), "loss": generator.get_state()}})
             if cfg.keep_epochs:
                 checkpoint.save(out / f"epoch_{epoch + 1}.pt", model, meta)     # a learning curve to test
             ace = "" if metrics["ace"] is None else f" ACE {metrics['ace']:.4f}"     # None: data without labels

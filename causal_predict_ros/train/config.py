@@ -5,6 +5,7 @@ import json
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
+from ..constants import OBS_FRAMES
 from ..errors import ConfigError
 from ..model.autobots import ModelConfig
 
@@ -51,6 +52,9 @@ class TrainConfig:
     # present-removal effect; needs a model with an effect head (model: effect_head: WIDTH) and labels
     effect_head_weight: float = 0.0
     effect_head_log_weight: float = 0.0   # the head loss's log-space term (losses.effect_head_loss)
+    # The head's rollout prior from the tracks up to this many frames (drawn per batch, 0 included)
+    # before the present, as the predictor node hands it a prior computed beside the forecasts
+    effect_prior_lag: int = 0
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
     # A windows dataset (bag convert, ethucy prepare) trains on one scene per window rather than one per
     # complete agent: the same targets (every agent is one), a fraction of the passes
@@ -108,6 +112,10 @@ def _check(cfg: TrainConfig) -> TrainConfig:
             raise ConfigError(f"{name} must be a number of at least 0, not {getattr(cfg, name)!r}")
     if cfg.effect_head_weight > 0 and not cfg.model.effect_head:
         raise ConfigError("effect_head_weight needs a model with an effect head (model: effect_head: WIDTH)")
+    lag = cfg.effect_prior_lag
+    if isinstance(lag, bool) or not isinstance(lag, int) or not 0 <= lag < OBS_FRAMES - 1:
+        raise ConfigError(f"effect_prior_lag must be a whole number of frames from 0 to {OBS_FRAMES - 2}, "
+                          f"not {cfg.effect_prior_lag!r}")
     for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight"):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) <= 0:
             raise ConfigError(f"{name} must be a positive number, not {getattr(cfg, name)!r}")

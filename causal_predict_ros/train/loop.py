@@ -143,7 +143,9 @@ class TrainingObjective(torch.nn.Module):
         target = torch.from_numpy(scenes.present[idx] & np.isfinite(scenes.future[idx]).all((-1, -2)))
         prior = None
         if cfg.effect_head_weight > 0 and cfg.model.effect_prior:     # from what the model sees: late starts hidden
-            prior = torch.from_numpy(prior_effects(seen, cfg.model.effect_prior, cfg.model.effect_prior_steps))
+            lag = int(rng.integers(0, cfg.effect_prior_lag + 1)) if cfg.effect_prior_lag else 0
+            prior = torch.from_numpy(prior_effects(seen[:, :, :seen.shape[2] - lag], cfg.model.effect_prior,
+                                                   cfg.model.effect_prior_steps))
         out = model(past, valid, with_effects=cfg.effect_head_weight > 0, prior=prior)
         pred, stats = losses.prediction_loss(out, future, target, cfg.ade_fde_weight)
         reg = head = pred * 0.0

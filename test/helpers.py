@@ -1,5 +1,6 @@
 """Running the command-line tool as a user would (a separate process, output captured), or its main() in
-this process for the error cases, which fail before any work: a new interpreter costs seconds (torch)."""
+this process (run_cli_here: trainings, evaluations and error cases on tiny data, where a new interpreter's
+imports, torch's seconds, would be most of the time)."""
 import io
 import os
 import signal
@@ -18,18 +19,24 @@ def run_cli(*args, timeout=300, env=None):
 def run_cli_here(*args) -> subprocess.CompletedProcess:
     """What run_cli returns, from the command line's main() called here: an exception it lets out becomes
     its traceback on stderr and exit status 1, as in its own process."""
+    import torch
+
     from causal_predict_ros.cli.main import main
     out, err = io.StringIO(), io.StringIO()
-    sigterm = signal.getsignal(signal.SIGTERM)          # main() installs its own
+    # main() installs its own SIGTERM handler, sets torch's thread count and seeds it: none of that
+    # outlives the call, so that no test depends on which ran before it.
+    sigterm, threads, rng = signal.getsignal(signal.SIGTERM), torch.get_num_threads(), torch.get_rng_state()
     try:
         with redirect_stdout(out), redirect_stderr(err):
             try:
                 status = main([str(a) for a in args])
             except SystemExit as e:                     # argparse's usage errors
-                status = e.code if isinstance(e.code, int) else 1
+                status = 0 if e.code is None else e.code if isinstance(e.code, int) else 1
             except Exception:
                 traceback.print_exc()
                 status = 1
     finally:
         signal.signal(signal.SIGTERM, sigterm)
+        torch.set_num_threads(threads)
+        torch.set_rng_state(rng)
     return subprocess.CompletedProcess(args, status, out.getvalue(), err.getvalue())

@@ -171,6 +171,8 @@ def test_a_head_can_train_on_a_prior_some_frames_old(tmp_path, data, monkeypatch
     for bad in (-1, 7, 1.5, True):                              # 7: one frame left, no velocity
         with pytest.raises(ConfigError, match="effect_prior_lag must be"):
             train_config.from_dict({"effect_prior_lag": bad})
+    with pytest.raises(ConfigError, match="effect_prior_lag needs a head that reads a prior"):
+        train_config.from_dict({"effect_prior_lag": 1})
 
 
 def test_head_training_needs_a_head_and_present_labels(tmp_path, data):

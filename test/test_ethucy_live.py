@@ -26,10 +26,12 @@ SECONDS = 150.0          # of the bag's 360 s (the suite's time budget): 361 of 
 
 
 def _first_seconds(bag: Path, out: Path, seconds: float) -> tuple[Path, int]:
-    """A copy of ``bag`` with only its messages of the first ``seconds``, and their number."""
+    """A copy of ``bag`` (a tracks topic alone) with only its messages of the first ``seconds``, and their
+    number."""
     kept = 0
     with bagio.open_bag(bag) as reader, bagio.write_bag(out) as writer:
         start = reader.start_time
+        assert [c.topic for c in reader.connections] == ["/crowd/tracks"]
         connections = {c.id: bagio.add_connection(writer, c.topic, c.msgtype) for c in reader.connections}
         for c, t, raw in bagio.raw_messages(reader, reader.connections):
             if t - start < seconds * 1e9:
@@ -65,8 +67,9 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     s = scorer.summary()
     assert len(tracks) >= 0.9 * frames             # (the player waits for the node, not for this probe)
     unforecast = sorted({to_sec(m.header.stamp) for m in tracks} - {to_sec(m.header.stamp) for m in forecasts})
-    # 0.8: after the heavy ETH-UCY training tests the node forecast 717-765 of the 872 frames in three of
-    # five runs on 2026-12-20 (>= 90% otherwise and alone; cause not found: docs/notebook/2026-12-20-stale-prior.md).
+    # 0.8: after the heavy ETH-UCY training tests the node forecast 82-88% of the whole bag's frames in three
+    # of five runs on 2026-12-20 (>= 90% otherwise and alone; cause not found: docs/notebook/2026-12-20-stale-prior.md).
+    # Scored forecasts: 1,084 and 1,222 (3.0-3.4 a frame) in the first two runs of this part.
     assert len(forecasts) >= 0.8 * len(tracks) and s["scored"] >= 2.5 * frames, (
         diag, unforecast[:5], unforecast[-5:], len(unforecast))
     assert len(probe.messages("/crowd/causal_effects")) >= 0.8 * len(forecasts), diag   # effects with the forecasts

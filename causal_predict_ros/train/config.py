@@ -53,7 +53,8 @@ class TrainConfig:
     effect_head_weight: float = 0.0
     effect_head_log_weight: float = 0.0   # the head loss's log-space term (losses.effect_head_loss)
     # The head's rollout prior from the tracks up to this many frames (drawn per batch, 0 included)
-    # before the present, as the predictor node hands it a prior computed beside the forecasts
+    # before the present, as the predictor node hands it a prior computed beside the forecasts. (The
+    # window then has 8 - lag frames, where the node's had 8: a training scene has no earlier ones.)
     effect_prior_lag: int = 0
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
     # A windows dataset (bag convert, ethucy prepare) trains on one scene per window rather than one per
@@ -116,6 +117,9 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     if isinstance(lag, bool) or not isinstance(lag, int) or not 0 <= lag < OBS_FRAMES - 1:
         raise ConfigError(f"effect_prior_lag must be a whole number of frames from 0 to {OBS_FRAMES - 2}, "
                           f"not {cfg.effect_prior_lag!r}")
+    if lag and not (cfg.effect_head_weight > 0 and cfg.model.effect_prior):
+        raise ConfigError("effect_prior_lag needs a head that reads a prior and trains (model: effect_prior, "
+                          "effect_head_weight)")
     for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight"):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) <= 0:
             raise ConfigError(f"{name} must be a positive number, not {getattr(cfg, name)!r}")

@@ -175,37 +175,6 @@ def test_a_head_can_train_on_a_prior_some_frames_old(tmp_path, data, monkeypatch
         train_config.from_dict({"effect_prior_lag": 1})
 
 
-def test_a_head_told_the_priors_age_starts_as_the_head_it_came_from(tmp_path, data):
-    from causal_predict_ros.model.effect_head import widen_for_age
-    from causal_predict_ros.sim.prior import prior_effects
-    cfg = {**TINY, "effect_head": 32, "effect_prior": 1, "effect_prior_steps": 2}
-    torch.manual_seed(0)
-    plain = Forecaster(ModelConfig.from_dict(cfg)).eval()
-    aged = Forecaster(ModelConfig.from_dict({**cfg, "effect_prior_age": True})).eval()
-    aged.load_state_dict(widen_for_age(plain.state_dict(), aged.effect_head))
-    h = _scene()[None]
-    past = torch.from_numpy((h - h[:, :1, :1]).astype(np.float32))
-    valid = torch.ones(h.shape[:3], dtype=torch.bool)
-    prior = torch.from_numpy(prior_effects(h, 1, 2))
-    with torch.no_grad():
-        want = plain(past, valid, with_effects=True, prior=prior)["effects"]
-        torch.testing.assert_close(aged(past, valid, with_effects=True, prior=prior)["effects"], want)
-        torch.testing.assert_close(aged(past, valid, with_effects=True, prior=prior, prior_age=torch.tensor([0.8]))
-                                   ["effects"], want)                       # its age column starts at zero
-        aged.effect_head.net[0].weight[:, -1] = 1.0
-        assert not torch.allclose(aged(past, valid, with_effects=True, prior=prior,
-                                       prior_age=torch.tensor([0.8]))["effects"], want)
-    with pytest.raises(ConfigError, match="effect_prior_age"):
-        ModelConfig.from_dict({**TINY, "effect_head": 32, "effect_prior_age": True})      # no prior to date
-    # Training may start a head that reads the age from one that does not.
-    path = tmp_path / "plain.pt"
-    checkpoint.save(path, plain)
-    r = _train(tmp_path, data, "aged", init=str(path), model={**cfg, "effect_prior_age": True}, lr=1e-12,
-               effect_head_weight=100.0, effect_prior_lag=1)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert checkpoint.load(tmp_path / "aged" / "last.pt")[0].cfg.effect_prior_age
-
-
 def test_head_training_needs_a_head_and_present_labels(tmp_path, data):
     with pytest.raises(ConfigError, match="needs a model with an effect head"):
         train_config.from_dict({"effect_head_weight": 1.0})

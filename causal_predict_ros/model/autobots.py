@@ -51,9 +51,6 @@ class ModelConfig:
     # ORCA steps a 0.4 s frame of that rollout. The prior is most of an effect pass's cost; a head reads it
     # as well at coarser steps than it was trained with (docs/notebook/2026-12-20-effect-coverage.md).
     effect_prior_steps: int = 10
-    # The head also reads the prior's age (s; 0: rolled out from the tracks it is read with), for a prior
-    # computed some frames before (the predictor node's): without it the head must hedge for every age.
-    effect_prior_age: bool = False
     # Forecast offsets from constant velocity (the last observed step carried on) instead of from the
     # last position: on real pedestrians constant velocity is a strong forecast by itself.
     velocity_residual: bool = False
@@ -70,9 +67,6 @@ class ModelConfig:
         if self.effect_prior_steps != ModelConfig.effect_prior_steps and not self.effect_prior:
             raise ConfigError(f"effect_prior_steps {self.effect_prior_steps} needs a rollout prior "
                               f"(effect_prior 1 or 2)")
-        if not isinstance(self.effect_prior_age, bool) or (self.effect_prior_age and not self.effect_prior):
-            raise ConfigError(f"effect_prior_age must be true or false and needs a rollout prior (effect_prior 1 "
-                              f"or 2), not {self.effect_prior_age!r}")
         if not isinstance(self.velocity_residual, bool):
             raise ConfigError(f"velocity_residual must be true or false, not {self.velocity_residual!r}")
         if self.social_radius is not None and len(self.social_radius) != self.encoder_layers:
@@ -211,8 +205,7 @@ class Forecaster(nn.Module):
         self.head = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, 4))
         p1, p2 = cfg.projection
         self.projection = nn.Sequential(nn.Linear(OBS * d, p1), nn.ReLU(), nn.Linear(p1, p2))
-        self.effect_head = EffectHead(d, OBS, cfg.effect_head, cfg.effect_prior, cfg.effect_prior_age) \
-            if cfg.effect_head else None
+        self.effect_head = EffectHead(d, OBS, cfg.effect_head, cfg.effect_prior) if cfg.effect_head else None
 
     def inputs(self, hist, valid):
         """Everything the layers need that no counterfactual changes: embedded histories (B, N, T, d),
@@ -298,19 +291,17 @@ class Forecaster(nn.Module):
         out = self.head(q).view(B, V, N, PRED, 4)
         return out[..., :2], torch.nn.functional.softplus(out[..., 2:]) + 1e-3
 
-    def forward(self, hist, valid, keep=None, only: int | None = None, with_effects: bool = False, prior=None,
-                prior_age=None):
+    def forward(self, hist, valid, keep=None, only: int | None = None, with_effects: bool = False, prior=None):
         """Forecasts in the world frame: dict(mu, scale (B, V, N, 12, 2), memory, origin, rot, pairs (the
         pairs' geometry, for ``pair_effects`` of this encoding later)).
 
         ``only``: decode just that agent slot (N = 1 in the outputs), when only its forecast is needed.
         ``with_effects``: also the effect head's estimates, ``effects`` (B, N, N) [i, j] (one variant, every
-        agent: no ``keep`` or ``only``), with ``prior`` (B, N, N) for a head that reads it (sim/prior.py) and
-        ``prior_age`` (B,) seconds for one that reads its age (None: 0).
+        agent: no ``keep`` or ``only``), with ``prior`` (B, N, N) for a head that reads it (sim/prior.py).
         """
         inputs = self.inputs(hist, valid)
         memory, origin, rot, pad = self._encoded(inputs, valid, keep, only)
-        effects = self.pair_effects(memory, inputs[-1], valid, prior, prior_age) if with_effects else None
+        effects = self.pair_effects(memory, inputs[-1], valid, prior) if with_effects else None
         decoded_hist, decoded_valid = hist, valid
         if only is not None:
             s = slice(only, only + 1)
@@ -329,14 +320,14 @@ class Forecaster(nn.Module):
         hist = torch.where(valid[..., None], hist, torch.zeros_like(hist))
         return frames.constant_velocity(hist, valid, rot, PRED)
 
-    def pair_effects(self, memory, pairs, valid, prior=None, prior_age=None):
+    def pair_effects(self, memory, pairs, valid, prior=None):
         """The effect head's (B, N, N) estimates from the encoding of one variant with every agent and the
         pairs' geometry that ``inputs`` computed for it, (B, N, T, N, 7) [i, t, j]."""
         if self.effect_head is None:
             raise ConfigError("this model has no effect head (model config effect_head: 0)")
         if memory.shape[1] != 1 or memory.shape[2] != valid.shape[1]:
             raise ValueError("the effect head needs one variant with every agent encoded")
-        return self.effect_head(memory[:, 0, :, -1], pairs, valid, prior, prior_age)
+        return self.effect_head(memory[:, 0, :, -1], pairs, valid, prior)
 
     def embedding(self, memory: torch.Tensor) -> torch.Tensor:
         """The regulariser's L2-normalised projection of encoded histories (..., T, d) -> (..., p)."""

@@ -45,32 +45,24 @@ class EffectHead(nn.Module):
     product of what pair (k, j) and pair (i, k) carry (a triangle update). Effects that pass through
     someone else, indirect causal ones, are invisible to the pair's own features."""
 
-    def __init__(self, d_model: int, steps: int, width: int, prior: int = 0, prior_age: bool = False):
+    def __init__(self, d_model: int, steps: int, width: int, prior: int = 0):
         super().__init__()
         self.norm = nn.LayerNorm(d_model)
-        self.prior, self.prior_age = prior, prior_age
-        # The age (in frames) and its products with the prior's features are the first layer's last
-        # input columns: a head without them gains them as zero columns (widen_for_age) and then computes
-        # exactly what it did. (The age alone, one column in seconds, hardly moved from zero in a
-        # fine-tune: docs/notebook/2026-12-20-stale-prior.md.)
-        inputs = 2 * d_model + steps * 8 + 7 + 2 + 2 * prior + self.age_columns()
+        self.prior = prior
+        inputs = 2 * d_model + steps * 8 + 7 + 2 + 2 * prior
         self.net = nn.Sequential(nn.Linear(inputs, width), nn.GELU(), nn.Linear(width, width), nn.GELU(),
                                  nn.Linear(width, 1))
         self.to_path = nn.Linear(width, 2 * CONTEXT)
         self.path_norm = nn.LayerNorm(CONTEXT)
         self.from_path = nn.Linear(CONTEXT, width)
 
-    def age_columns(self) -> int:
-        return 1 + 2 * self.prior if self.prior_age else 0
-
     def forward(self, state: torch.Tensor, pairs: torch.Tensor, valid: torch.Tensor,
-                prior: torch.Tensor | None = None, prior_age: torch.Tensor | None = None) -> torch.Tensor:
+                prior: torch.Tensor | None = None) -> torch.Tensor:
         """Effects (B, N, N) [i, j] >= 0 in metres.
 
         state (B, N, d): each agent's encoder state at its last step; pairs (B, N, T, N, 7) [i, t, j],
         j relative to i in i's frame (autobots.pair_features); valid (B, N, T); prior (B, N, N, guesses):
-        the crowd model's rollout estimates (sim/prior.py), for a head built with ``prior`` guesses;
-        prior_age (B,): how old the prior is (s), for a head built with ``prior_age`` (None: 0)."""
+        the crowd model's rollout estimates (sim/prior.py), for a head built with ``prior`` guesses."""
         if self.prior and prior is None:
             raise ValueError("this effect head reads the rollout prior (sim/prior.py): pass prior")
         B, N, T, _, _ = pairs.shape
@@ -88,11 +80,6 @@ class EffectHead(nn.Module):
         if self.prior:
             assert prior is not None
             per_pair += [torch.log(prior + 0.02), prior]
-        if self.prior_age:
-            age = torch.zeros(B) if prior_age is None else torch.as_tensor(prior_age, dtype=pairs.dtype)
-            frames = (age.to(pairs) / FRAME_DT).view(B, 1, 1, 1)
-            log_prior, prior_m = per_pair[-2], per_pair[-1]
-            per_pair.append(torch.cat([frames.expand(B, N, N, 1), frames * log_prior, frames * prior_m], -1))
         x = nn.functional.linear(torch.cat(per_pair, -1), w[:, 2 * d:], first.bias)
         x = x + (s @ w[:, :d].T)[:, :, None] + (s @ w[:, d:2 * d].T)[:, None]
         h = self.net[1](x)
@@ -102,11 +89,3 @@ class EffectHead(nn.Module):
         paths = torch.einsum("bikc,bkjc->bijc", into, out_of) / seen.sum(-1).clamp(min=1)[:, None, None, None]
         h = h + self.from_path(self.path_norm(paths))
         return nn.functional.softplus(self.net[2:](h)[..., 0])
-
-
-def widen_for_age(state: dict, head: EffectHead) -> dict:
-    """A model's state dict with an effect head that does not read the prior's age, as one for ``head``,
-    the same head reading it: the age's input columns start at zero, so it computes what it did."""
-    key = "effect_head.net.0.weight"
-    w = state[key]
-    return {**state, key: torch.cat([w, w.new_zeros(w.shape[0], head.age_columns())], 1)}

@@ -17,13 +17,12 @@ import numpy as np
 import torch
 
 from .. import distributed
-from ..constants import EGO, FRAME_DT, NON_CAUSAL_MAX, OBS_FRAMES
+from ..constants import EGO, NON_CAUSAL_MAX, OBS_FRAMES
 from ..errors import ConfigError, DatasetError, ModelLoadError
 from ..evaluation.metrics import all_agent_scores, evaluate
 from ..files import write_json
 from ..model import checkpoint
 from ..model.autobots import Forecaster, ModelConfig
-from ..model.effect_head import widen_for_age
 from ..model.predictor import Predictor
 from ..sim.prior import prior_effects
 from ..sim.scene_set import PresentRemoval, SceneSet, load_scenes
@@ -142,13 +141,12 @@ class TrainingObjective(torch.nn.Module):
         past, valid = to_tensors(seen)
         future = torch.from_numpy(scenes.future[idx])
         target = torch.from_numpy(scenes.present[idx] & np.isfinite(scenes.future[idx]).all((-1, -2)))
-        prior = prior_age = None
+        prior = None
         if cfg.effect_head_weight > 0 and cfg.model.effect_prior:     # from what the model sees: late starts hidden
             lag = int(rng.integers(0, cfg.effect_prior_lag + 1)) if cfg.effect_prior_lag else 0
             prior = torch.from_numpy(prior_effects(seen[:, :, :seen.shape[2] - lag], cfg.model.effect_prior,
                                                    cfg.model.effect_prior_steps))
-            prior_age = torch.full((len(seen),), lag * FRAME_DT)
-        out = model(past, valid, with_effects=cfg.effect_head_weight > 0, prior=prior, prior_age=prior_age)
+        out = model(past, valid, with_effects=cfg.effect_head_weight > 0, prior=prior)
         pred, stats = losses.prediction_loss(out, future, target, cfg.ade_fde_weight)
         reg = head = pred * 0.0
         if cfg.effect_head_weight > 0:
@@ -236,20 +234,12 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         init_model, _ = checkpoint.load(Path(cfg.init))
         # A model without an effect head may start one that has it: the head then starts untrained.
         headless = not init_model.cfg.effect_head
-        # The prior's ORCA resolution is no weight: a head trained at one may go on at another. A head
-        # may start reading the prior's age (its column starts at zero).
-        aged = cfg.model.effect_prior_age and not init_model.cfg.effect_prior_age and not headless
-        target = replace(cfg.model, effect_prior_steps=init_model.cfg.effect_prior_steps,
-                         effect_prior_age=init_model.cfg.effect_prior_age if aged else cfg.model.effect_prior_age)
-        same = init_model.cfg == (replace(target, effect_head=0, effect_prior=0, effect_prior_age=False)
-                                  if headless else target)
+        # The prior's ORCA resolution is no weight: a head trained at one may go on at another.
+        target = replace(cfg.model, effect_prior_steps=init_model.cfg.effect_prior_steps)
+        same = init_model.cfg == (replace(target, effect_head=0, effect_prior=0) if headless else target)
         if not same:
             raise ConfigError(f"init checkpoint {cfg.init} has a different model config than this run")
-        state = init_model.state_dict()
-        if aged:
-            assert model.effect_head is not None            # effect_prior_age needs a head (ModelConfig)
-            state = widen_for_age(state, model.effect_head)
-        model.load_state_dict(state, strict=not headless or not cfg.model.effect_head)
+        model.load_state_dict(init_model.state_dict(), strict=not headless or not cfg.model.effect_head)
     if cfg.freeze_projection:
         model.projection.requires_grad_(False)
     optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,

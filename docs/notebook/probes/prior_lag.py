@@ -7,8 +7,7 @@
 What a node gets when the prior is computed beside the forecasts, at the rate the CPU allows, and the
 head (cheap) runs on every frame with the newest prior there is. An agent not yet observed ``lag``
 frames ago has no stale prior: its pairs read a prior of 0 here (the node leaves them out instead);
-``no_prior_pairs`` counts the ego's scored pairs that involve such an agent. A head that reads the
-prior's age (model config ``effect_prior_age``) is told it: ``lag`` x 0.4 s.
+``no_prior_pairs`` counts the ego's scored pairs that involve such an agent.
 """
 from __future__ import annotations
 
@@ -18,7 +17,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 ROOT = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -44,12 +42,6 @@ def stale_prior(lag: int, counter: list[int]):
     return compute
 
 
-def told_age(pair_effects, age: float):
-    def with_age(memory, pairs, valid, prior=None, prior_age=None):
-        return pair_effects(memory, pairs, valid, prior, torch.full((len(memory),), age))
-    return with_age
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("open_area", type=Path)
@@ -59,15 +51,12 @@ def main() -> None:
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
     predictor = Predictor.load(args.model, threads=2)
-    plain_pair_effects = predictor.model.pair_effects
     rows = []
     for lag in args.lags:
         row: dict = {"lag_frames": lag, "lag_s": 0.4 * lag}
         for name, data in (("open_area", args.open_area), ("density", args.density)):
             counter = [0]
             predictor_module.prior_effects = stale_prior(lag, counter)
-            if predictor.model.cfg.effect_prior_age:
-                predictor.model.pair_effects = told_age(plain_pair_effects, 0.4 * lag)
             m = score(predictor, data)
             row[name] = {k: m[k] for k in ("ade", "ace_nc", "ace_dc", "ace_ic", "auc", "spearman",
                                            "dc_vs_zero", "ic_vs_zero", "pairs")}

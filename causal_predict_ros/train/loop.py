@@ -1,8 +1,8 @@
 """``causal-predict train``: one training run, resumable, optionally under torchrun (DDP over gloo).
 
 The run folder holds ``config.json``, ``metrics.csv`` (one row per epoch), ``last.pt`` (model,
-optimiser, epoch, torch's random generators: what ``--resume`` continues from) and ``best.pt`` (the model with the best
-validation metric, with its metadata: what the shipped models are copied from).
+optimiser, epoch, torch's random generators: what ``--resume`` continues from) and ``best.pt`` (the
+model with the best validation metric, with its metadata: what the shipped models are copied from).
 """
 from __future__ import annotations
 

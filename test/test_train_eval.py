@@ -129,6 +129,9 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, data):
     for name in a:
         assert torch.equal(a[name], b[name]), name
     assert _rows(straight)[1]["loss"] == _rows(resumed)[1]["loss"]
+    # The command that trained it, also when main() is called in another program (here pytest).
+    meta = checkpoint.read(resumed / "last.pt")["metadata"]
+    assert meta["command"].startswith("causal-predict train --config") and meta["command"].endswith("--resume")
 
 
 @pytest.mark.parametrize("content, message", [

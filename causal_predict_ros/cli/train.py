@@ -55,7 +55,7 @@ def cmd_train(args) -> int:
         if not Path(getattr(cfg, name)).exists():
             raise DatasetError(f"{name} {getattr(cfg, name)} does not exist "
                                "(generate it with `causal-predict sim generate`)")
-    best = run(cfg, args.out, resume=args.resume, progress=not args.quiet)
+    best = run(cfg, args.out, resume=args.resume, progress=not args.quiet, command=args.command_line)
     print(json.dumps(best))
     return 0
 

@@ -199,8 +199,9 @@ def _open_log(path: Path, resume: bool):
     return f, writer
 
 
-def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True) -> dict:
-    """Train; returns the best validation metrics (on rank 0)."""
+def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True, command: str | None = None) -> dict:
+    """Train; returns the best validation metrics (on rank 0). ``command``: what the model files record as
+    the command that trained them (default: this process's command line)."""
     rank, world = distributed.init()
     torch.set_num_threads(cfg.threads)
     out = Path(out)
@@ -318,7 +319,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
             meta = {"method": cfg.method, "epoch": epoch + 1, "train_data": cfg.train_data, "val_data": cfg.val_data,
                     "train_removal": train.removal, "sim_data": cfg.sim_data,
                     "val_metrics": {k: v for k, v in metrics.items() if not k.startswith("_")},
-                    "config": cfg.to_dict(), "command": " ".join(["causal-predict"] + sys.argv[1:])}
+                    "config": cfg.to_dict(), "command": command or " ".join(["causal-predict"] + sys.argv[1:])}
             if value < best["value"]:
                 best = {"value": value, "epoch": epoch + 1}
                 checkpoint.save(out / "best.pt", model, meta)

@@ -9,6 +9,7 @@ import os
 import subprocess
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -25,6 +26,19 @@ ENV = loopback_env()
 os.environ.update(ENV)
 
 WAIT = 60.0   # s: the deadline for anything to happen on a loaded CI machine
+
+
+def node_children(pid: int) -> list[int]:
+    """A node's spawned child processes (the effects and prior processes; not multiprocessing's resource
+    tracker)."""
+    kids = [int(c) for task in Path(f"/proc/{pid}/task").glob("*") for c in (task / "children").read_text().split()]
+    return [k for k in kids if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()]
+
+
+def child_named(pid: int, name: str) -> int:
+    """The node's child process of that name (tracking/effects_process.py names them)."""
+    (child,) = [k for k in node_children(pid) if Path(f"/proc/{k}/comm").read_text().strip() == name]
+    return child
 
 
 class NodeProcess:

@@ -80,6 +80,9 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
         assert r.returncode == 0, r.stderr
         offline[model] = json.loads((tmp_path / f"{model}.json").read_text())
     same = offline["ethucy_zara1_ranking"]
+    print(f"live: {s['scored']} scored, ADE {s['ade']:.3f} against constant velocity's {s['cv_ade']:.3f} "
+          f"({s['ade'] / s['cv_ade']:.2f}x); offline {same['ade']:.3f}; synthetic default "
+          f"{offline['synthetic_effect_head']['ade']:.3f}")
     assert abs(s["ade"] - same["ade"]) <= 0.02 * same["ade"], (s, same)           # the node's path, replayed
     assert s["ade"] <= 0.85 * offline["synthetic_effect_head"]["ade"], (s, offline)
     # At constant velocity's level (the goal, 0.85x, is not met): 1.05x in this part, 1.02x over the whole scene.

@@ -15,7 +15,7 @@ from sensor_msgs.msg import PointCloud2, PointField
 from causal_predict_ros.io import table
 from causal_predict_ros.nodes.common import to_sec
 from causal_predict_ros.tracking.effects_process import EFFECTS_NAME, PRIOR_NAME
-from ros_probe import ENV, NodeProcess, diagnostic, tracks_cloud
+from ros_probe import ENV, NodeProcess, child_named, diagnostic, tracks_cloud
 
 CROWD_IDS = np.arange(1, 13)
 RSS_LIMIT_MB = 1400          # the node and its child processes together, over the whole hostile stream
@@ -170,13 +170,6 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         assert pred.stop() == 0
 
 
-def _child_named(pid: int, name: str) -> int:
-    """The node's child process of that name (tracking/effects_process.py names them)."""
-    kids = [int(c) for task in Path(f"/proc/{pid}/task").glob("*") for c in (task / "children").read_text().split()]
-    (child,) = [k for k in kids if Path(f"/proc/{k}/comm").read_text().strip() == name]
-    return child
-
-
 def _cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
@@ -199,7 +192,7 @@ def test_sigint_in_the_middle_of_a_pass_shuts_down_without_errors(probe, estimat
     pred = NodeProcess("predictor_node", ENV, use_sim_time=True, effect_estimator=estimator)
     try:
         probe.wait_until(lambda: len(probe.messages("/crowd/causal_effects")) >= 3, "effects of the dense crowd")
-        child = _child_named(pred.proc.pid, busy)
+        child = child_named(pred.proc.pid, busy)
         probe.wait_until(lambda: _computing(child), f"a pass in {busy}")
         pred.proc.send_signal(signal.SIGINT)
         code, err = pred.finish()

@@ -22,7 +22,7 @@ from causal_predict_ros.io import crowd, table
 from causal_predict_ros.nodes.common import to_sec, to_time
 from causal_predict_ros.tracking.effects_process import PRIOR_NAME
 from causal_predict_ros.tracking.online import ROBOT_ID
-from ros_probe import ENV, NodeProcess, diagnostic, tracks_cloud
+from ros_probe import ENV, NodeProcess, child_named, diagnostic, node_children, tracks_cloud
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -245,12 +245,6 @@ def test_the_launch_files_parameter_files_configure_the_nodes(probe, module):
         assert node.stop() == 0
 
 
-def _effects_children(pid: int) -> list[int]:
-    """The node's effects processes (multiprocessing also starts a resource tracker beside them)."""
-    kids = [int(c) for task in Path(f"/proc/{pid}/task").glob("*") for c in (task / "children").read_text().split()]
-    return [k for k in kids if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()]
-
-
 def test_the_effects_process_is_restarted_when_it_dies(probe):
     probe.listen("/crowd/causal_effects", PointCloud2)
     probe.listen("/diagnostics", DiagnosticArray)
@@ -267,13 +261,13 @@ def test_the_effects_process_is_restarted_when_it_dies(probe):
     try:
         probe.wait_for_subscriber(pub)
         probe.wait_until(lambda: effects_after(8000.0), "the first effects")
-        (child,) = _effects_children(pred.proc.pid)
+        (child,) = node_children(pred.proc.pid)
         os.kill(child, 9)
         killed_at = t
         probe.wait_until(lambda: effects_after(killed_at + 0.5), "effects from a new effects process")
         probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("effects_process_restarts") == "1",
                          "the restart in the diagnostics")
-        assert len(_effects_children(pred.proc.pid)) == 1
+        assert len(node_children(pred.proc.pid)) == 1
     finally:
         assert pred.stop() == 0
 
@@ -308,9 +302,9 @@ def test_an_effect_heads_prior_runs_in_a_child_and_the_head_beside_the_forecasts
             time.sleep(0.1)
             return sum(to_sec(m.header.stamp) > after for m in probe.messages("/crowd/causal_effects")) >= count
         probe.wait_until(lambda: frames_answered(9000.0), "ten frames of effects")
-        children = _effects_children(pred.proc.pid)
+        children = node_children(pred.proc.pid)
         assert len(children) == 2
-        (child,) = [k for k in children if Path(f"/proc/{k}/comm").read_text().strip() == PRIOR_NAME]
+        child = child_named(pred.proc.pid, PRIOR_NAME)
         effects = {to_sec(m.header.stamp) for m in probe.messages("/crowd/causal_effects")}
         forecasts = {to_sec(m.header.stamp) for m in probe.messages("/crowd/forecasts")}
         assert effects <= forecasts                       # each one the effects of a forecast frame
@@ -322,6 +316,6 @@ def test_an_effect_heads_prior_runs_in_a_child_and_the_head_beside_the_forecasts
         probe.wait_until(lambda: frames_answered(killed_at + 2.0, 5), "effects after the kill")
         probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("prior_process_restarts") == "1",
                          "the restart in the diagnostics")
-        assert len(_effects_children(pred.proc.pid)) == 2
+        assert len(node_children(pred.proc.pid)) == 2
     finally:
         assert pred.stop() == 0

@@ -68,6 +68,9 @@ def test_the_online_path_with_a_stale_prior_and_its_unknown_agents():
     fresh.store(window.stamp, window.ids, predictor.rollout_prior(window.history))
     np.testing.assert_allclose(online.effects_of(window, forecast, encoded, fresh.lookup(window.stamp, window.ids))
                                .effects, online.predict(window).effects, atol=1e-6)
+    # No prior recent enough: the whole pass, which computes its own.
+    np.testing.assert_array_equal(online.effects_of(window, forecast, encoded, None).effects,
+                                  online.predict(window).effects)
 
 
 def test_effects_of_a_window_beyond_max_effect_agents_or_empty_runs_the_whole_pass():

@@ -229,11 +229,9 @@ class PredictorNode(Node):
             prior = self.priors.lookup(window.stamp, window.ids, window.resets)
             if prior is None:
                 self.without_prior += 1
-                result = self.online.predict(window)
             else:
                 used.append(prior.age)
-                result = self.online.effects_of(window, forecast, encoded, prior)
-            self.publish_effects(result, header)
+            self.publish_effects(self.online.effects_of(window, forecast, encoded, prior), header)
         if self.run_stage("effects", stage):
             self.with_effects += 1
             self.effects_latency.append(time.perf_counter() - arrival)

@@ -150,12 +150,12 @@ class OnlinePredictor:
         return _forecasts(window, out.forecasts), encoded
 
     def effects_of(self, window: Window, forecast: FrameResult, encoded: Encoded | None,
-                   prior: StalePrior) -> FrameResult:
+                   prior: StalePrior | None) -> FrameResult:
         """What :meth:`predict` gives with ``prior``, from :meth:`forecast_encoded`'s forecast and encoding
-        of the window: only the head runs, unless the effects pass is limited to fewer agents than the
-        window has."""
+        of the window: only the head runs, unless there is no prior (the whole pass then computes its
+        own) or the effects pass is limited to fewer agents than the window has."""
         rows = self.effect_agents(window)
-        if encoded is None or len(rows) < len(window.ids):
+        if encoded is None or prior is None or len(rows) < len(window.ids):
             return self.predict(window, prior)
         effects = self.effects_predictor.head_effects(encoded, prior.values)
         return self._result(window, rows, forecast.forecasts, effects, prior)

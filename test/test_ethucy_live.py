@@ -1,6 +1,6 @@
 """Real pedestrians live: the first SECONDS of the shipped zara1 sample bag (the ETH-UCY zara1 test scene)
 played with `bag play --clock` at 4x into a sim-time predictor node running `ethucy_zara1_ranking` (trained without
-zara1) with effects on. Its live forecasts score as the offline path scores them (one prediction path),
+zara1) with effects on. Its live forecasts are those the offline path makes (one prediction path),
 far better than the simulator-trained default's on real people, and at constant velocity's level: the
 issue's goal of 0.85x constant velocity's ADE is not met (docs/ethucy.md)."""
 import json
@@ -8,13 +8,17 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import PointCloud2
 
 from causal_predict_ros.bags import bagio
+from causal_predict_ros.errors import CausalPredictError
 from causal_predict_ros.evaluation.online import OnlineScorer
 from causal_predict_ros.io import crowd
+from causal_predict_ros.model.predictor import Predictor
 from causal_predict_ros.nodes.common import to_sec
+from causal_predict_ros.tracking.online import OnlinePredictor
 from helpers import run_cli
 from ros_probe import ENV, WAIT, NodeProcess, diagnostic
 from test_bag_ros import bag_command
@@ -38,6 +42,25 @@ def _first_seconds(bag: Path, out: Path, seconds: float) -> tuple[Path, int]:
                 writer.write(connections[c.id], t, raw)
                 kept += 1
     return out, kept
+
+
+def _replayed(tracks, wanted, model) -> dict[float, dict[int, np.ndarray]]:
+    """Forecasts of ``model`` by the node's prediction path (OnlinePredictor, as ``bag eval`` runs it) at the
+    stamps in ``wanted``, every frame of ``tracks`` added to its histories as the node adds each it takes (and
+    refuses the ones it refuses: ETH-UCY's scenes have gaps)."""
+    online = OnlinePredictor(Predictor.load(model, threads=1), effects=False)
+    out = {}
+    for msg in sorted(tracks, key=lambda m: to_sec(m.header.stamp)):
+        stamp = to_sec(msg.header.stamp)
+        ids, positions, _ = crowd.read_tracks(msg)
+        try:
+            window = online.add(stamp, ids, positions)
+        except CausalPredictError:
+            continue
+        if stamp in wanted:
+            result = online.forecast(window)
+            out[stamp] = {int(i): f for i, f in zip(result.ids, result.forecasts)}
+    return out
 
 
 def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp_path):
@@ -73,17 +96,21 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     assert len(forecasts) >= 0.8 * len(tracks) and s["scored"] >= 2.5 * frames, (
         diag, unforecast[:5], unforecast[-5:], len(unforecast))
     assert len(probe.messages("/crowd/causal_effects")) >= 0.8 * len(forecasts), diag   # effects with the forecasts
-    offline = {}
-    for model in ("ethucy_zara1_ranking", "synthetic_effect_head"):
-        r = run_cli("bag", "eval", bag, "--model", model, "--no-effects", "--json", tmp_path / f"{model}.json",
-                    "--quiet")
-        assert r.returncode == 0, r.stderr
-        offline[model] = json.loads((tmp_path / f"{model}.json").read_text())
-    same = offline["ethucy_zara1_ranking"]
+    # The node's path, replayed: the frames it took, forecast offline at the stamps it forecast. (Which frames
+    # it forecasts depends on the machine's load; the whole bag's offline ADE differed from the live one by
+    # 0.3% here and 2.7% in CI, on 1,242 against 1,191 scored forecasts.)
+    live = {to_sec(m.header.stamp): crowd.read_forecasts(m) for m in forecasts}
+    replayed = _replayed(tracks, live, "ethucy_zara1_ranking")
+    close = [np.nanmax(np.abs(f - replayed[t][i])) < 1e-3 for t in live for i, f in live[t].items()
+             if i in replayed[t]]
+    assert len(close) >= 0.95 * sum(map(len, live.values())) and np.mean(close) >= 0.95, (len(close), np.mean(close))
+    r = run_cli("bag", "eval", bag, "--model", "synthetic_effect_head", "--no-effects", "--json",
+                tmp_path / "synthetic.json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    synthetic = json.loads((tmp_path / "synthetic.json").read_text())
     print(f"live: {s['scored']} scored, ADE {s['ade']:.3f} against constant velocity's {s['cv_ade']:.3f} "
-          f"({s['ade'] / s['cv_ade']:.2f}x); offline {same['ade']:.3f}; synthetic default "
-          f"{offline['synthetic_effect_head']['ade']:.3f}")
-    assert abs(s["ade"] - same["ade"]) <= 0.02 * same["ade"], (s, same)           # the node's path, replayed
-    assert s["ade"] <= 0.85 * offline["synthetic_effect_head"]["ade"], (s, offline)
+          f"({s['ade'] / s['cv_ade']:.2f}x); {np.mean(close):.1%} of {len(close)} forecasts as replayed; "
+          f"synthetic default offline {synthetic['ade']:.3f}")
+    assert s["ade"] <= 0.85 * synthetic["ade"], (s, synthetic)
     # At constant velocity's level (the goal, 0.85x, is not met): 1.05x in this part, 1.02x over the whole scene.
     assert s["ade"] <= 1.1 * s["cv_ade"], s

@@ -18,7 +18,13 @@ from causal_predict_ros.tracking.effects_process import EFFECTS_NAME, PRIOR_NAME
 from ros_probe import ENV, NodeProcess, child_named, diagnostic, tracks_cloud
 
 CROWD_IDS = np.arange(1, 13)
-RSS_LIMIT_MB = 1400          # the node and its child processes together, over the whole hostile stream
+# The node and its child processes together. Bounded: over the hostile stream's last third, no more than
+# GROWTH above their peak over its first two thirds (a queue that grows with the stream, as one did up to 5.5
+# GB before 718f438, breaks this on any machine). Within a robot's budget: under RSS_BUDGET_MB. The resident
+# size itself differs by machine and packages: 1,135-1,150 MB, then 1,500 MB after a fresh install, 1,478 MB in
+# CI, on the same code (docs/benchmarks.md).
+GROWTH = 0.1
+RSS_BUDGET_MB = 2000
 
 
 def _diagnostic(probe, topic="/diagnostics"):
@@ -102,13 +108,13 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
     probe.listen("/diagnostics", DiagnosticArray)
     pred = NodeProcess("predictor_node", ENV)          # default parameters and model, effects on
     pub = probe.node.create_publisher(PointCloud2, "/crowd/tracks", 10)
-    peak, peaks = [0.0], {}
+    samples, peaks = [], {}                          # (monotonic s, MB of them all); MB by process
     done = threading.Event()
 
     def sample_memory():
         while not done.is_set():
             now = _rss_mb(pred.proc.pid)
-            peak[0] = max(peak[0], sum(now.values()))
+            samples.append((time.monotonic(), sum(now.values())))
             for p, mb in now.items():
                 peaks[p] = max(peaks.get(p, 0.0), mb)
             time.sleep(0.1)
@@ -153,12 +159,16 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         per_second = np.histogram(stamps, bins=12, range=(start, end))[0]
         per_two_seconds = per_second.reshape(6, 2).sum(1)
         diag = _diagnostic(probe)
+        at, mb = np.array(samples).T
+        early = mb[at < wall0 + 2 * wall / 3].max()
+        late = mb[(at >= wall0 + 2 * wall / 3) & (at <= wall0 + wall)].max()
         report = (f"hostile stream ({wall:.1f} s): {len(valid)} forecasts of 600 valid frames, per second of the "
-                  f"stream {per_second.tolist()}, peak resident {peak[0]:.0f} MB (by process {peaks}), "
-                  f"diagnostics {diag}")
+                  f"stream {per_second.tolist()}, peak resident {mb.max():.0f} MB (before the stream "
+                  f"{mb[at < wall0].max():.0f}, its first two thirds {early:.0f}, its last third {late:.0f}; "
+                  f"by process {peaks}), diagnostics {diag}")
         print(report)
         assert (per_two_seconds >= 5).all(), report       # on an idle 2-core machine: about 25 a second
-        assert peak[0] < RSS_LIMIT_MB, report
+        assert late <= (1 + GROWTH) * early and mb.max() < RSS_BUDGET_MB, report
         # Best effort: frames the node had no time to take are dropped by DDS (on a loaded machine about
         # half of them), so the counts are checked against what arrived.
         received = int(diag["frames_received"])

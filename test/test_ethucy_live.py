@@ -12,7 +12,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import PointCloud2
 
-from causal_predict_ros.bags import bagio
+from causal_predict_ros.bags import bagio, formats
 from causal_predict_ros.errors import CausalPredictError
 from causal_predict_ros.evaluation.online import OnlineScorer
 from causal_predict_ros.io import crowd
@@ -44,22 +44,23 @@ def _first_seconds(bag: Path, out: Path, seconds: float) -> tuple[Path, int]:
     return out, kept
 
 
-def _replayed(tracks, wanted, model) -> dict[float, dict[int, np.ndarray]]:
+def _replayed(bag: Path, wanted, model) -> dict[float, dict[int, np.ndarray]]:
     """Forecasts of ``model`` by the node's prediction path (OnlinePredictor, as ``bag eval`` runs it) at the
-    stamps in ``wanted``, every frame of ``tracks`` added to its histories as the node adds each it takes (and
+    stamps in ``wanted``, every frame of ``bag`` added to its histories as the node adds each it takes (and
     refuses the ones it refuses: ETH-UCY's scenes have gaps)."""
     online = OnlinePredictor(Predictor.load(model, threads=1), effects=False)
     out = {}
-    for msg in sorted(tracks, key=lambda m: to_sec(m.header.stamp)):
-        stamp = to_sec(msg.header.stamp)
-        ids, positions, _ = crowd.read_tracks(msg)
-        try:
-            window = online.add(stamp, ids, positions)
-        except CausalPredictError:
-            continue
-        if stamp in wanted:
-            result = online.forecast(window)
-            out[stamp] = {int(i): f for i, f in zip(result.ids, result.forecasts)}
+    with bagio.open_bag(bag) as reader:
+        for c, _, msg in bagio.messages(reader, reader.connections):
+            header, ids, positions = formats.read_frame(c.msgtype, msg)
+            stamp = crowd.to_sec(header.stamp)
+            try:
+                window = online.add(stamp, ids, positions)
+            except CausalPredictError:
+                continue
+            if stamp in wanted:
+                result = online.forecast(window)
+                out[stamp] = {int(i): f for i, f in zip(result.ids, result.forecasts)}
     return out
 
 
@@ -100,9 +101,9 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     # it forecasts depends on the machine's load; the whole bag's offline ADE differed from the live one by
     # 0.3% here and 2.7% in CI, on 1,242 against 1,191 scored forecasts.)
     live = {to_sec(m.header.stamp): crowd.read_forecasts(m) for m in forecasts}
-    replayed = _replayed(tracks, live, "ethucy_zara1_ranking")
+    replayed = _replayed(bag, live, "ethucy_zara1_ranking")
     close = [np.nanmax(np.abs(f - replayed[t][i])) < 1e-3 for t in live for i, f in live[t].items()
-             if i in replayed[t]]
+             if i in replayed.get(t, ())]
     assert len(close) >= 0.95 * sum(map(len, live.values())) and np.mean(close) >= 0.95, (len(close), np.mean(close))
     r = run_cli("bag", "eval", bag, "--model", "synthetic_effect_head", "--no-effects", "--json",
                 tmp_path / "synthetic.json", "--quiet")

@@ -10,7 +10,10 @@ from causal_predict_ros.errors import ConfigError
 from causal_predict_ros.model import checkpoint
 from causal_predict_ros.model.autobots import Forecaster, ModelConfig
 from causal_predict_ros.model.removal import removal_effects
+from causal_predict_ros.sim import scenarios
 from causal_predict_ros.sim.dataset import generate
+from causal_predict_ros.sim.engine import NEVER, Crowd, rollout
+from causal_predict_ros.sim.params import SimParams
 from causal_predict_ros.train import config as train_config
 from helpers import run_cli_here
 
@@ -194,6 +197,27 @@ def test_the_rollout_prior_sees_a_head_on_encounter_and_not_walkers_apart():
     assert prior.shape == (3, 2, 2) and prior.dtype == np.float32
     assert (prior[0][~np.eye(2, dtype=bool)] > 0.1).all()
     assert (prior[1] < 0.02).all() and (prior[2] == 0).all() and (np.diagonal(prior, axis1=1, axis2=2) == 0).all()
+
+
+def test_the_rollout_prior_remembers_whom_each_agent_saw_as_the_simulator_does():
+    """The rollout starts with each agent remembering the neighbours it saw in the last 1.6 s of observed
+    frames, in its own coarser steps: the simulator's own memory at the present, read from 0.4 s frames."""
+    from causal_predict_ros.sim.prior import last_sightings, params
+    for steps in (10, 5):
+        p = params(steps)
+        assert p.visibility_window * p.dt == pytest.approx(SimParams().visibility_window * SimParams().dt)
+    crowd = Crowd.from_arrays(*scenarios.sample_batch("open_area", 20, np.random.default_rng(4)))
+    traj, _ = rollout(crowd, 8, SimParams())
+    sim = SimParams()
+    remembered = (crowd.step_count - crowd.last_seen < sim.visibility_window) & crowd.present[:, :, None] \
+        & crowd.present[:, None, :]
+    p = params(10)
+    recalled = last_sightings(traj, p) > -p.visibility_window
+    pairs = crowd.present[:, :, None] & crowd.present[:, None, :] & ~np.eye(crowd.shape[1], dtype=bool)
+    # The kernel looks every 0.02 s, the frames every 0.4 s.
+    assert remembered[pairs].mean() > 0.5 and (remembered == recalled)[pairs].mean() > 0.95
+    never = ~(crowd.present[:, :, None] & crowd.present[:, None, :])
+    assert (last_sightings(traj, p)[never] == NEVER).all()
 
 
 def test_a_head_with_the_prior_needs_it_and_the_predictor_supplies_it():

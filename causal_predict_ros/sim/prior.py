@@ -3,7 +3,9 @@ effect head (model/effect_head.py).
 
 Goals, leaders and who saw whom are not observed, so each agent is placed at its last observed
 position with its last observed velocity and heads for a point GOAL_AHEAD metres on along its observed
-displacement (first to last observed step: an agent swerving now still shows where it was going). The
+displacement (first to last observed step: an agent swerving now still shows where it was going), and
+remembers the neighbours it saw in the observed frames of the last 1.6 s (the simulator's visibility
+memory; starting with nobody seen, the rollout's agents ignored a neighbour just behind them). The
 crowd is then rolled out PRED_FRAMES frames with and without each agent, by the rule the ground truth
 uses (labels.present_removal), with coarser ORCA steps than the simulator's own: the cost falls in
 proportion and the guess is no worse (AUC 0.912 at 10 steps a frame against 0.904 at the simulator's 20
@@ -17,16 +19,32 @@ from __future__ import annotations
 import numpy as np
 
 from ..constants import FRAME_DT, PRED_FRAMES
-from .engine import Crowd
+from .engine import NEVER, Crowd
 from .labels import present_removal
-from .params import SimParams
+from .params import ORCA_DT, SimParams
+from .visibility import memory_frames, seen
 
 GOAL_AHEAD = 10.0        # m
 STEPS_PER_FRAME = 10     # ORCA steps per 0.4 s frame by default (the simulator takes 20)
 
 
 def params(steps_per_frame: int = STEPS_PER_FRAME, max_neighbors: int = SimParams.max_neighbors) -> SimParams:
-    return SimParams(dt=FRAME_DT / steps_per_frame, steps_per_frame=steps_per_frame, max_neighbors=max_neighbors)
+    """The simulator's parameters at a coarser ORCA step; the visibility memory, counted in steps, is kept
+    at the simulator's 1.6 s (taken as 80 of the rollout's steps it was 3.2 s at 10 a frame)."""
+    dt = FRAME_DT / steps_per_frame
+    window = max(1, round(SimParams.visibility_window * ORCA_DT / dt))
+    return SimParams(dt=dt, steps_per_frame=steps_per_frame, max_neighbors=max_neighbors, visibility_window=window)
+
+
+def last_sightings(history: np.ndarray, p: SimParams) -> np.ndarray:
+    """(B, N, N) int64 [b, i, j]: the rollout step (0 at the present, negative before) at which i last saw
+    j in the observed frames still within the visibility memory; NEVER where it did not."""
+    T = history.shape[2]
+    frames = min(T, memory_frames(p))
+    sighted = seen(history, p)[:, :, T - frames:]                    # (B, i, t, j)
+    lag = frames - 1 - np.arange(frames)                             # frames before the present
+    steps = np.where(sighted, -lag[:, None] * p.steps_per_frame, NEVER)
+    return steps.max(axis=2)
 
 
 def _ahead(pos: np.ndarray, direction: np.ndarray) -> np.ndarray:
@@ -57,9 +75,11 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
     first = np.argmax(valid, axis=-1)                                 # the earliest observed step
     heading = pos - np.take_along_axis(np.nan_to_num(h), first[..., None, None], 2)[:, :, 0]
     goals = [_ahead(pos, heading), _ahead(pos, vel)][:run]
+    p = params(steps_per_frame, max_neighbors)
     # Every guess in one batch of scenes: one rollout call.
     crowd = Crowd.from_arrays(np.tile(pos, (run, 1, 1)), np.tile(vel, (run, 1, 1)),
                               np.concatenate(goals), np.tile(present, (run, 1)))
-    effects = present_removal(crowd, PRED_FRAMES, params(steps_per_frame, max_neighbors))[3]   # (run * B, N, N)
+    crowd.last_seen[:] = np.tile(last_sightings(h, p), (run, 1, 1))
+    effects = present_removal(crowd, PRED_FRAMES, p)[3]                                  # (run * B, N, N)
     effects = np.nan_to_num(effects).reshape(run, B, N, N).transpose(1, 2, 3, 0).astype(np.float32)
     return effects[..., np.minimum(np.arange(guesses), run - 1)]

@@ -12,28 +12,41 @@ from ..constants import FRAME_DT
 from .params import SimParams
 
 
+def seen(traj: np.ndarray, p: SimParams = SimParams(), frame_dt: float = FRAME_DT) -> np.ndarray:
+    """(..., N, T, N) bool: j in i's field of view and range at frame t, by the simulator's rule, for
+    trajectories (..., N, T, 2), NaN where not observed (velocities from consecutive frames; the first
+    frame takes the second's)."""
+    N, T = traj.shape[-3:-1]
+    valid = np.isfinite(traj).all(-1)                               # (..., N, T)
+    vel = np.full_like(traj, np.nan)
+    vel[..., 1:, :] = (traj[..., 1:, :] - traj[..., :-1, :]) / frame_dt
+    vel[..., 0, :] = vel[..., 1, :] if T > 1 else 0.0
+    vel = np.nan_to_num(vel)
+    rel = np.swapaxes(traj[..., None, :, :, :] - traj[..., :, None, :, :], -3, -2)   # [i, t, j] = p_j - p_i
+    dist = np.linalg.norm(rel, axis=-1)
+    both = valid[..., :, :, None] & np.swapaxes(valid, -1, -2)[..., None, :, :]      # (..., i, t, j)
+    speed = np.linalg.norm(vel, axis=-1)[..., None]
+    ahead = np.einsum("...itjx,...itx->...itj", np.nan_to_num(rel), vel)
+    cos_half = np.cos(np.deg2rad(p.fov_deg / 2.0))
+    out = both & (dist < p.neighbor_dist) & ((speed == 0) | (dist < p.near_radius) | (ahead >= cos_half * dist * speed))
+    out[..., np.arange(N), :, np.arange(N)] = False                 # nobody is their own neighbour
+    return out
+
+
+def memory_frames(p: SimParams = SimParams(), frame_dt: float = FRAME_DT) -> int:
+    """How many sampled frames a sighting counts for: the simulator's 1.6 s, at least one."""
+    return max(1, int(round(p.visibility_window * p.dt / frame_dt)))
+
+
 def neighbour_sets(traj: np.ndarray, p: SimParams = SimParams(), frame_dt: float = FRAME_DT) -> np.ndarray:
     """(N, T, N) bool: j in i's neighbour set at frame t. traj (N, T, 2), NaN where not observed."""
-    N, T, _ = traj.shape
-    valid = np.isfinite(traj).all(-1)
-    vel = np.full_like(traj, np.nan)
-    vel[:, 1:] = (traj[:, 1:] - traj[:, :-1]) / frame_dt
-    vel[:, 0] = vel[:, 1] if T > 1 else 0.0
-    vel = np.nan_to_num(vel)
-    rel = traj[None, :, :, :] - traj[:, None, :, :]               # [i, j, t] = p_j - p_i
-    rel = np.moveaxis(rel, 2, 1)                                    # (i, t, j, 2)
-    dist = np.linalg.norm(rel, axis=-1)
-    both = valid[:, :, None] & np.moveaxis(valid, 0, 1)[None]        # (i, t, j)
-    speed = np.linalg.norm(vel, axis=-1)[:, :, None]
-    ahead = np.einsum("itjx,itx->itj", np.nan_to_num(rel), vel)
-    cos_half = np.cos(np.deg2rad(p.fov_deg / 2.0))
-    in_range = both & (dist < p.neighbor_dist)
-    seen = in_range & ((speed == 0) | (dist < p.near_radius) | (ahead >= cos_half * dist * speed))
-    seen[np.arange(N), :, np.arange(N)] = False                    # nobody is their own neighbour
-    window = max(1, int(round(p.visibility_window * p.dt / frame_dt)))
-    recent = np.zeros_like(seen)
-    for lag in range(window):
-        recent[:, lag:] |= seen[:, :T - lag]
+    T = traj.shape[1]
+    now = seen(traj, p, frame_dt)
+    dist = np.linalg.norm(np.swapaxes(traj[None] - traj[:, None], 1, 2), axis=-1)   # (i, t, j)
+    in_range = np.isfinite(dist) & (dist < p.neighbor_dist)
+    recent = np.zeros_like(now)
+    for lag in range(memory_frames(p, frame_dt)):
+        recent[:, lag:] |= now[:, :T - lag]
     candidate = recent & in_range
     # Nearest max_neighbors among the candidates.
     d = np.where(candidate, dist, np.inf)

@@ -1,0 +1,113 @@
+"""Probe: the rollout prior's visibility memory, alone and in the shipped effect head.
+
+    NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py alone OPEN
+    NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py head OPEN DENSITY [MODEL]
+
+Before 2026-12-20 the prior's rollout started with nobody seen, and took the simulator's visibility memory
+(80 steps) in its own coarser steps (3.2 s at 10 a frame, 6.4 s at 5). ``before`` rebuilds that rollout
+here; ``after`` is sim/prior.py (memory of 1.6 s, seeded from the observed frames). ``alone`` scores guess 1
+by itself on the ego's rows (with goal-direction ensembles, not taken); ``head`` scores MODEL's head
+(default synthetic_effect_head) with either prior, by tools/effect_targets.py's scorecard.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from causal_predict_ros.constants import DIRECT_CAUSAL, EGO, FRAME_DT, INDIRECT_CAUSAL, NON_CAUSAL, PRED_FRAMES
+from causal_predict_ros.evaluation.metrics import separation
+from causal_predict_ros.sim import prior as sim_prior
+from causal_predict_ros.sim.engine import Crowd
+from causal_predict_ros.sim.labels import present_removal
+from causal_predict_ros.sim.params import SimParams
+from causal_predict_ros.sim.scene_set import load_scenes
+
+
+def before(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 10, angles=(0.0,)) -> np.ndarray:
+    """(B, N, N, guesses x len(angles)): the prior as it was (no memory, window in coarse steps); goal
+    directions turned by ``angles`` degrees for the ensembles."""
+    h = np.asarray(history, np.float64)
+    valid = np.isfinite(h).all(-1)
+    present = valid[:, :, -1]
+    pos = np.nan_to_num(h[:, :, -1])
+    both = valid[:, :, -1] & valid[:, :, -2]
+    vel = np.where(both[..., None], np.nan_to_num(h[:, :, -1] - h[:, :, -2]) / FRAME_DT, 0.0)
+    first = np.argmax(valid, axis=-1)
+    heading = pos - np.take_along_axis(np.nan_to_num(h), first[..., None, None], 2)[:, :, 0]
+    p = SimParams(dt=FRAME_DT / steps_per_frame, steps_per_frame=steps_per_frame)
+    out = []
+    for base in [heading, vel][:guesses]:
+        for a in angles:
+            c, s = np.cos(np.deg2rad(a)), np.sin(np.deg2rad(a))
+            d = np.stack([c * base[..., 0] - s * base[..., 1], s * base[..., 0] + c * base[..., 1]], -1)
+            crowd = Crowd.from_arrays(pos, vel, sim_prior._ahead(pos, d), present)
+            out.append(np.nan_to_num(present_removal(crowd, PRED_FRAMES, p)[3]))
+    return np.stack(out, -1).astype(np.float32)
+
+
+def after_ensemble(history: np.ndarray, steps_per_frame: int, angles) -> np.ndarray:
+    """sim/prior.py's guess 1 with its goal direction turned by each of ``angles`` degrees."""
+    h = np.asarray(history, np.float64)
+    out = []
+    for a in angles:
+        c, s = np.cos(np.deg2rad(a)), np.sin(np.deg2rad(a))
+        turn = np.array([[c, s], [-s, c]])
+        # Turning every track about its own last position turns its heading and velocity alike; the
+        # rollout is then turned back. Only the goal's direction is meant to change, so turn the goal only:
+        original = sim_prior._ahead
+        sim_prior._ahead = lambda pos, d, turn=turn, original=original: original(pos, d @ turn)
+        try:
+            out.append(sim_prior.prior_effects(h, 1, steps_per_frame)[..., 0])
+        finally:
+            sim_prior._ahead = original
+    return np.stack(out, -1)
+
+
+def score_alone(name: str, est: np.ndarray, scenes) -> None:
+    true, cat = scenes.effects[:, EGO].astype(float), scenes.category[:, EGO]
+    m = np.isfinite(true) & scenes.present
+    m[:, EGO] = False
+    t, e, c = true[m], est[:, EGO][m], cat[m]
+    err = np.abs(e - t)
+    auc, spearman = separation(t, e)
+    print(f"{name:36s} AUC {auc:.3f} Spearman {spearman:.3f} ACE-NC {err[c == NON_CAUSAL].mean():.4f} "
+          f"DC/zero {err[c == DIRECT_CAUSAL].mean() / t[c == DIRECT_CAUSAL].mean():.3f} "
+          f"IC/zero {err[c == INDIRECT_CAUSAL].mean() / t[c == INDIRECT_CAUSAL].mean():.3f} "
+          f"({int((c == INDIRECT_CAUSAL).sum())} IC pairs)", flush=True)
+
+
+def alone(path: str) -> None:
+    scenes = load_scenes(path)
+    h = scenes.past.astype(np.float64)
+    for steps in (10, 5):
+        score_alone(f"before, {steps} steps", before(h, 1, steps)[..., 0], scenes)
+        score_alone(f"after, {steps} steps", sim_prior.prior_effects(h, 1, steps)[..., 0], scenes)
+    for angles in ((-10, 0, 10), (-20, -10, 0, 10, 20)):
+        ens = after_ensemble(h, 10, angles)
+        score_alone(f"after, 10 steps, goals turned {angles[-1]} deg, mean", ens.mean(-1), scenes)
+        score_alone(f"after, 10 steps, goals turned {angles[-1]} deg, median", np.median(ens, -1), scenes)
+
+
+def head(open_area: str, density: str, model: str = "synthetic_effect_head") -> None:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tools"))
+    from effect_targets import score
+
+    import causal_predict_ros.model.predictor as predictor_module
+    current = predictor_module.prior_effects
+    for name, rule in (("before", before), ("after", current)):
+        predictor_module.prior_effects = rule
+        try:
+            predictor = predictor_module.Predictor.load(model, threads=1)
+            for label, data in (("open area", open_area), ("density", density)):
+                m = score(predictor, Path(data))
+                print(f"{model} head, prior {name}, {label}: ADE {m['ade']:.3f} ACE-NC {m['ace_nc']:.4f} "
+                      f"AUC {m['auc']:.3f} Spearman {m['spearman']:.3f} DC/zero {m['dc_vs_zero']:.3f} "
+                      f"IC/zero {m['ic_vs_zero']:.3f}", flush=True)
+        finally:
+            predictor_module.prior_effects = current
+
+
+if __name__ == "__main__":
+    {"alone": alone, "head": head}[sys.argv[1]](*sys.argv[2:])

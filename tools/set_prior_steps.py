@@ -4,7 +4,9 @@
         [--targets docs/results/effect_targets_prior5.json] [--eval open_area_present=F.json ...]
 
 The weights stay as trained; only the config changes, and the metadata keeps what it was (``prior_steps``:
-the steps it was trained with, the change, the note). ``--targets`` (tools/effect_targets.py's record, this
+the steps it was trained with, the change, the note, and the notes of earlier calls). Called with the
+steps unchanged it records a change of the prior's code (the note says which) with the scores measured
+after it. ``--targets`` (tools/effect_targets.py's record, this
 model's entries) and ``--eval TEST=F`` (``causal-predict eval --json``) replace the metadata's effect
 scorecard and test metrics with the ones measured at the new resolution; the card (models/NAME.md) is the
 caller's to update.
@@ -31,9 +33,11 @@ def main() -> None:
     model, meta = checkpoint.load(args.model)
     if not model.cfg.effect_prior:
         raise SystemExit(f"{args.model}: its effect head reads no rollout prior")
-    trained = meta.get("prior_steps", {}).get("trained", model.cfg.effect_prior_steps)
+    before = meta.get("prior_steps", {})
+    trained = before.get("trained", model.cfg.effect_prior_steps)
     model.cfg = ModelConfig.from_dict({**model.cfg.to_dict(), "effect_prior_steps": args.steps})
-    meta["prior_steps"] = {"trained": trained, "now": args.steps, "note": args.note}
+    earlier = before.get("earlier_notes", []) + ([before["note"]] if "note" in before else [])
+    meta["prior_steps"] = {"trained": trained, "now": args.steps, "note": args.note, "earlier_notes": earlier}
     if args.targets:
         entries = json.loads(args.targets.read_text())["models"]
         mine = {e["estimator"]: e for spec, e in entries.items() if Path(spec.split(":")[0]).stem == args.model.stem}

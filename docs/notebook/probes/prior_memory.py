@@ -2,12 +2,16 @@
 
     NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py alone OPEN
     NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py head OPEN DENSITY [MODEL]
+    NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py ensemble OPEN DENSITY
+    NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py indirect OPEN [OPEN ...]
 
 Before 2026-12-20 the prior's rollout started with nobody seen, and took the simulator's visibility memory
 (80 steps) in its own coarser steps (3.2 s at 10 a frame, 6.4 s at 5). ``before`` rebuilds that rollout
 here; ``after`` is sim/prior.py (memory of 1.6 s, seeded from the observed frames). ``alone`` scores guess 1
 by itself on the ego's rows (with goal-direction ensembles, not taken); ``head`` scores MODEL's head
-(default synthetic_effect_head) with either prior, by tools/effect_targets.py's scorecard.
+(default synthetic_effect_head) with either prior, by tools/effect_targets.py's scorecard; ``ensemble``
+the shipped head with a goal ensemble's mean as its second guess; ``indirect`` how the shipped head's
+estimates sit against the truth by category.
 """
 from __future__ import annotations
 
@@ -90,13 +94,39 @@ def alone(path: str) -> None:
         score_alone(f"after, 10 steps, goals turned {angles[-1]} deg, median", np.median(ens, -1), scenes)
 
 
-def head(open_area: str, density: str, model: str = "synthetic_effect_head") -> None:
+def _displacement_and_mean(angles):
+    def rule(history, guesses, steps_per_frame):
+        ens = after_ensemble(history, steps_per_frame, angles)
+        return np.stack([ens[..., list(angles).index(0)], ens.mean(-1)], -1).astype(np.float32)
+    return rule
+
+
+def ensemble(open_area: str, density: str) -> None:
+    head(open_area, density, rules=[(f"goal ensemble {a[-1]} deg", _displacement_and_mean(a))
+                                    for a in ((-20, -10, 0, 10, 20), (-30, -15, 0, 15, 30))])
+
+
+def indirect(*paths: str) -> None:
+    from causal_predict_ros.constants import DIRECT_CAUSAL, INDIRECT_CAUSAL, NON_CAUSAL
+    from causal_predict_ros.evaluation.metrics import evaluate
+    from causal_predict_ros.model.predictor import Predictor
+    predictor = Predictor.load("synthetic_effect_head", threads=1)
+    for path in paths:
+        pairs = evaluate(predictor, load_scenes(path))["_pairs"]
+        for name, code in (("NC", NON_CAUSAL), ("DC", DIRECT_CAUSAL), ("IC", INDIRECT_CAUSAL)):
+            k = pairs["category"] == code
+            t, e = pairs["true"][k], pairs["estimated"][k]
+            print(f"{path} {name}: {k.sum()} pairs, true mean {t.mean():.3f}, estimated mean {e.mean():.3f}, "
+                  f"below half the truth {np.mean(e < 0.5 * t):.2f}", flush=True)
+
+
+def head(open_area: str, density: str, model: str = "synthetic_effect_head", rules=None) -> None:
     sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tools"))
     from effect_targets import score
 
     import causal_predict_ros.model.predictor as predictor_module
     current = predictor_module.prior_effects
-    for name, rule in (("before", before), ("after", current)):
+    for name, rule in rules or (("before", before), ("after", current)):
         predictor_module.prior_effects = rule
         try:
             predictor = predictor_module.Predictor.load(model, threads=1)
@@ -110,4 +140,4 @@ def head(open_area: str, density: str, model: str = "synthetic_effect_head") -> 
 
 
 if __name__ == "__main__":
-    {"alone": alone, "head": head}[sys.argv[1]](*sys.argv[2:])
+    {"alone": alone, "head": head, "ensemble": ensemble, "indirect": indirect}[sys.argv[1]](*sys.argv[2:])

@@ -89,3 +89,17 @@ def test_the_head_runs_in_the_child_on_the_parents_encoding():
     finally:
         process.close(timeout=120.0)
     np.testing.assert_allclose(got, predictor.predict(history).effects, atol=1e-6)
+
+
+@pytest.mark.parametrize("child", ["prior", "effects"])
+def test_a_child_has_its_rollout_compiled_and_cached_before_it_says_ready(child, tmp_path, monkeypatch):
+    """Compiled at the lowest priority beside a busy node, the prior's numba rollout took longer than a 25 s
+    stream, and a child stopped before it finished left nothing cached: every start of a fresh install then
+    went without effects. A child now compiles it first, at its parent's priority, and numba caches it."""
+    from causal_predict_ros.tracking.effects_process import PriorProcess
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))      # an empty cache, the child's own
+    cfg = Predictor.load("synthetic_effect_head").model.cfg
+    process = (PriorProcess(cfg.effect_prior, cfg.effect_prior_steps) if child == "prior"
+               else EffectsProcess(resolve_model("synthetic_effect_head"), threads=1))
+    process.close(timeout=120.0)                                # stopped before any request
+    assert list(tmp_path.rglob("kernel.rollout_kernel-*.nbi")), sorted(p.name for p in tmp_path.rglob("*"))

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..constants import OBS_FRAMES
 from ..errors import CausalPredictError, EffectsProcessError
 
 if TYPE_CHECKING:       # not at run time: the prior process's child needs no model
@@ -30,9 +31,8 @@ if TYPE_CHECKING:       # not at run time: the prior process's child needs no mo
 EFFECTS_NAME, PRIOR_NAME = "cp-effects", "cp-prior"     # the children's process names
 
 
-def _child_setup(niceness: int, threads: int, name: str) -> None:
+def _child_setup(threads: int, name: str) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C reaches the whole group: the parent decides
-    os.nice(niceness)
     _set_process_name(name)
     import numba
     # An effect head's rollout prior (numba) on as many threads as torch gets: its default, every core,
@@ -50,9 +50,13 @@ def _set_process_name(name: str) -> None:
         pass
 
 
-def _answer(conn, compute) -> None:
-    """Serve requests until the parent closes the pipe: each one's ``compute(request)``, or the
-    traceback of what it raised (the parent logs it and goes on)."""
+def _answer(conn, compute, niceness: int) -> None:
+    """Serve requests, at the lower priority ``niceness``, until the parent closes the pipe: each one's
+    ``compute(request)``, or the traceback of what it raised (the parent logs it and goes on). What the
+    child loaded before (its model, the rollout prior's numba code) it loaded at its parent's priority:
+    compiled at the lowest one beside a busy node, the rollout took longer than a 25 s stream (no prior
+    at all), and a child stopped before it finished left numba nothing to cache for the next start."""
+    os.nice(niceness)
     conn.send("ready")
     while True:
         try:
@@ -66,7 +70,7 @@ def _answer(conn, compute) -> None:
 
 
 def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn) -> None:
-    _child_setup(niceness, threads, EFFECTS_NAME)
+    _child_setup(threads, EFFECTS_NAME)
     from ..model import allocator
     from ..model.predictor import Predictor
     allocator.no_primitive_cache()                     # the removal pass's shapes change every call
@@ -78,6 +82,7 @@ def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn
     except Exception:                                  # a bug: the parent gets its traceback
         conn.send(traceback.format_exc())
         return
+    predictor.rollout_prior(np.zeros((1, OBS_FRAMES, 2)))      # compiled (or loaded from the cache) now
 
     def compute(request):
         kind, *args = request
@@ -88,14 +93,15 @@ def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn
         history, prior = args
         out = predictor.predict(history, effects=True, prior=prior)
         return out.forecasts, out.effects
-    _answer(conn, compute)
+    _answer(conn, compute, niceness)
 
 
 def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, conn) -> None:
-    _child_setup(niceness, threads, PRIOR_NAME)
+    _child_setup(threads, PRIOR_NAME)
     from ..model.histories import check_history
     from ..sim.prior import prior_effects
-    _answer(conn, lambda history: prior_effects(check_history(history)[None], guesses, steps)[0])
+    prior_effects(np.zeros((1, 1, OBS_FRAMES, 2)), guesses, steps)     # compiled (or loaded from the cache) now
+    _answer(conn, lambda history: prior_effects(check_history(history)[None], guesses, steps)[0], niceness)
 
 
 class _Child:

@@ -27,6 +27,9 @@ from causal_predict_ros.sim.labels import present_removal
 from causal_predict_ros.sim.params import SimParams
 from causal_predict_ros.sim.scene_set import load_scenes
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from prior_memory import rollout_start, score_alone  # noqa: E402  (a probe beside this one)
+
 FRAMES, POINTING, SAME_WAY, NEAR, MOVING = 4, 0.98, 0.8, 2.5, 0.2
 
 
@@ -52,13 +55,7 @@ def infer_leaders(history: np.ndarray) -> np.ndarray:
 def prior_with_leaders(history: np.ndarray, guesses: int = 2, steps_per_frame: int = 5) -> np.ndarray:
     """sim/prior.py's prior_effects (at 711b9f2) with the inferred followers following."""
     h = np.asarray(history, np.float64)
-    valid = np.isfinite(h).all(-1)
-    present = valid[:, :, -1]
-    pos = np.nan_to_num(h[:, :, -1])
-    both = valid[:, :, -1] & valid[:, :, -2]
-    vel = np.where(both[..., None], np.nan_to_num(h[:, :, -1] - h[:, :, -2]) / FRAME_DT, 0.0)
-    first = np.argmax(valid, axis=-1)
-    heading = pos - np.take_along_axis(np.nan_to_num(h), first[..., None, None], 2)[:, :, 0]
+    present, pos, vel, heading = rollout_start(h)
     leader = infer_leaders(h)
     p = sim_prior.params(steps_per_frame)
     out = []
@@ -79,8 +76,6 @@ def validate(scenes: int = 300, seed: int = 5) -> None:
 
 
 def alone(path: str) -> None:
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from prior_memory import score_alone
     scenes = load_scenes(path)
     h = scenes.past.astype(np.float64)
     score_alone("memory, 5 steps", sim_prior.prior_effects(h, 1, 5)[..., 0], scenes)

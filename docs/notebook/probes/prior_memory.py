@@ -29,17 +29,22 @@ from causal_predict_ros.sim.params import SimParams
 from causal_predict_ros.sim.scene_set import load_scenes
 
 
-def before(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 10, angles=(0.0,)) -> np.ndarray:
-    """(B, N, N, guesses x len(angles)): the prior as it was (no memory, window in coarse steps); goal
-    directions turned by ``angles`` degrees for the ensembles."""
-    h = np.asarray(history, np.float64)
+def rollout_start(h: np.ndarray):
+    """What sim/prior.py starts each agent with: present, last position, last velocity, displacement."""
     valid = np.isfinite(h).all(-1)
-    present = valid[:, :, -1]
     pos = np.nan_to_num(h[:, :, -1])
     both = valid[:, :, -1] & valid[:, :, -2]
     vel = np.where(both[..., None], np.nan_to_num(h[:, :, -1] - h[:, :, -2]) / FRAME_DT, 0.0)
     first = np.argmax(valid, axis=-1)
     heading = pos - np.take_along_axis(np.nan_to_num(h), first[..., None, None], 2)[:, :, 0]
+    return valid[:, :, -1], pos, vel, heading
+
+
+def before(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 10, angles=(0.0,)) -> np.ndarray:
+    """(B, N, N, guesses x len(angles)): the prior as it was (no memory, window in coarse steps); goal
+    directions turned by ``angles`` degrees for the ensembles."""
+    h = np.asarray(history, np.float64)
+    present, pos, vel, heading = rollout_start(h)
     p = SimParams(dt=FRAME_DT / steps_per_frame, steps_per_frame=steps_per_frame)
     out = []
     for base in [heading, vel][:guesses]:

@@ -27,6 +27,6 @@ EFFECT_ESTIMATOR_HELP = ("how effects are estimated: model (the model's own way:
                          "removal (forecast again without each agent, the paper's), head (the learned effect head)")
 
 # The predictor node's and the demo's model: the one with a learned effect head. On fresh present-removal
-# test sets its effects separate causal from non-causal neighbours with AUC 0.94, where removing each
+# test sets its effects separate causal from non-causal neighbours with AUC 0.947, where removing each
 # agent from the ranking model gave 0.72 (docs/results.md, "Causal effects online").
 DEFAULT_MODEL = "synthetic_effect_head"

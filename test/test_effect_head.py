@@ -14,6 +14,7 @@ from causal_predict_ros.sim import scenarios
 from causal_predict_ros.sim.dataset import generate
 from causal_predict_ros.sim.engine import NEVER, Crowd, rollout
 from causal_predict_ros.sim.params import SimParams
+from causal_predict_ros.sim.visibility import seen
 from causal_predict_ros.train import config as train_config
 from helpers import run_cli_here
 
@@ -214,10 +215,38 @@ def test_the_rollout_prior_remembers_whom_each_agent_saw_as_the_simulator_does()
     p = params(10)
     recalled = last_sightings(traj, p) > -p.visibility_window
     pairs = crowd.present[:, :, None] & crowd.present[:, None, :] & ~np.eye(crowd.shape[1], dtype=bool)
-    # The kernel looks every 0.02 s, the frames every 0.4 s.
-    assert remembered[pairs].mean() > 0.5 and (remembered == recalled)[pairs].mean() > 0.95
+    in_view_now = seen(traj, p)[:, :, -1]                       # all the rollout knew at its first step before
+    # The kernel looks every 0.02 s, the frames every 0.4 s: 99.4% and 95.5% on 2026-12-20.
+    agree, before = (remembered == recalled)[pairs].mean(), (remembered == in_view_now)[pairs].mean()
+    assert remembered[pairs].mean() > 0.5 and agree > 0.99 and agree > before + 0.02, (agree, before)
     never = ~(crowd.present[:, :, None] & crowd.present[:, None, :])
     assert (last_sightings(traj, p)[never] == NEVER).all()
+
+
+def test_a_sighting_is_dated_in_the_rollouts_steps_and_forgotten_after_1_6_s():
+    """Agent 0 stands still (and so sees all round); agent 1 is near it at one observed frame only."""
+    from causal_predict_ros.sim.prior import last_sightings, params
+    for lag, steps, expect in ((0, 5, 0), (2, 5, -10), (3, 10, -30), (4, 5, NEVER), (6, 10, NEVER)):
+        h = np.zeros((1, 2, 8, 2))
+        h[0, 1] = [20.0, 0.0]                                   # far away ...
+        h[0, 1, 7 - lag] = [2.0, 0.0]                           # ... but 2 m off, lag frames ago
+        assert last_sightings(h, params(steps))[0, 0, 1] == expect, (lag, steps)
+
+
+def test_the_prior_starts_its_rollout_from_those_sightings(monkeypatch):
+    from causal_predict_ros.sim import prior
+    started = []
+
+    def recording(crowd, *args):
+        started.append(crowd.last_seen.copy())
+        return original(crowd, *args)
+    original = prior.present_removal
+    monkeypatch.setattr(prior, "present_removal", recording)
+    h = np.stack([_scene(5, seed) for seed in range(3)])
+    prior.prior_effects(h, 2, 5)
+    want = prior.last_sightings(h, prior.params(5))
+    assert (want != NEVER).any()
+    np.testing.assert_array_equal(started[0], np.tile(want, (2, 1, 1)))
 
 
 def test_a_head_with_the_prior_needs_it_and_the_predictor_supplies_it():

@@ -93,9 +93,10 @@ def test_the_head_runs_in_the_child_on_the_parents_encoding():
 
 @pytest.mark.parametrize("child", ["prior", "effects"])
 def test_a_child_has_its_rollout_compiled_and_cached_before_it_says_ready(child, tmp_path, monkeypatch):
-    """Compiled at the lowest priority beside a busy node, the prior's numba rollout took longer than a 25 s
-    stream, and a child stopped before it finished left nothing cached: every start of a fresh install then
-    went without effects. A child now compiles it first, at its parent's priority, and numba caches it."""
+    """Compiled at the lowest priority beside a busy node, the prior's numba rollout took longer than the
+    hostile-input test's stream and its warm-up, and a child stopped before it finished left nothing cached:
+    every start of a fresh install then went without effects. A child now compiles it first, at its
+    parent's priority, and numba caches it."""
     from causal_predict_ros.tracking.effects_process import PriorProcess
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))      # an empty cache, the child's own
     cfg = Predictor.load("synthetic_effect_head").model.cfg

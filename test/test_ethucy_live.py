@@ -97,9 +97,10 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     assert len(forecasts) >= 0.8 * len(tracks) and s["scored"] >= 2.5 * frames, (
         diag, unforecast[:5], unforecast[-5:], len(unforecast))
     assert len(probe.messages("/crowd/causal_effects")) >= 0.8 * len(forecasts), diag   # effects with the forecasts
-    # The node's path, replayed: the frames it took, forecast offline at the stamps it forecast. (Which frames
+    # The node's path, replayed: the bag's frames, forecast offline at the stamps it forecast. (Which frames
     # it forecasts depends on the machine's load; the whole bag's offline ADE differed from the live one by
-    # 0.3% here and 2.7% in CI, on 1,242 against 1,191 scored forecasts.)
+    # 0.3% here and 2.7% in CI, on 1,242 against 1,191 scored forecasts. A frame its best-effort subscription
+    # dropped would change the next few forecasts: the 95%.)
     live = {to_sec(m.header.stamp): crowd.read_forecasts(m) for m in forecasts}
     replayed = _replayed(bag, live, "ethucy_zara1_ranking")
     close = [np.nanmax(np.abs(f - replayed[t][i])) < 1e-3 for t in live for i, f in live[t].items()

@@ -19,8 +19,9 @@ from ros_probe import ENV, NodeProcess, child_named, diagnostic, tracks_cloud
 
 CROWD_IDS = np.arange(1, 13)
 # The node and its child processes together. Bounded: over the hostile stream's last third, no more than
-# GROWTH above their peak over its first two thirds (a queue that grows with the stream, as one did up to 5.5
-# GB before 718f438, breaks this on any machine). Within a robot's budget: under RSS_BUDGET_MB. The resident
+# GROWTH above their peak over its first two thirds (growth of more than about a tenth over the last 4 s; the
+# queue that grew to 5.5 GB before 718f438 broke this), and under RSS_BUDGET_MB, a robot's budget, whatever
+# the machine. The resident
 # size itself differs by machine and packages: 1,135-1,150 MB, then 1,500 MB after a fresh install, 1,478 MB in
 # CI, on the same code (docs/benchmarks.md).
 GROWTH = 0.1
@@ -164,7 +165,7 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         late = mb[(at >= wall0 + 2 * wall / 3) & (at <= wall0 + wall)].max()
         report = (f"hostile stream ({wall:.1f} s): {len(valid)} forecasts of 600 valid frames, per second of the "
                   f"stream {per_second.tolist()}, peak resident {mb.max():.0f} MB (before the stream "
-                  f"{mb[at < wall0].max():.0f}, its first two thirds {early:.0f}, its last third {late:.0f}; "
+                  f"{mb[at < wall0].max(initial=0):.0f}, its first two thirds {early:.0f}, its last third {late:.0f}; "
                   f"by process {peaks}), diagnostics {diag}")
         print(report)
         assert (per_two_seconds >= 5).all(), report       # on an idle 2-core machine: about 25 a second

@@ -1,18 +1,18 @@
 """The crowd model's own guess at every removal's effect, from observed tracks alone: a prior for the
 effect head (model/effect_head.py).
 
-Goals, leaders and who saw whom are not observed, so each agent is placed at its last observed
-position with its last observed velocity and heads for a point GOAL_AHEAD metres on along its observed
-displacement (first to last observed step: an agent swerving now still shows where it was going), and
-remembers the neighbours it saw in the observed frames of the last 1.6 s (the simulator's visibility
-memory; starting with nobody seen, the rollout's agents ignored a neighbour just behind them). The
-crowd is then rolled out PRED_FRAMES frames with and without each agent, by the rule the ground truth
-uses (labels.present_removal), with coarser ORCA steps than the simulator's own: the cost falls in
-proportion and the guess is no worse (AUC 0.912 at 10 steps a frame against 0.904 at the simulator's 20
-on a present test set, docs/notebook/2026-12-15-effect-head.md). A model sets its own resolution
-(ModelConfig.effect_prior_steps); the head trained at 10 reads a prior at 5 as well
-(docs/notebook/2026-12-20-effect-coverage.md). ``rollouts`` 1 for two guesses copies the first into the
-second (half the cost; measured there too, and not taken).
+Goals and leaders are not observed (who saw whom is read from the sampled frames), so each agent is
+placed at its last observed position with its last observed velocity and heads for a point GOAL_AHEAD
+metres on along its observed displacement (first to last observed step: an agent swerving now still
+shows where it was going), and remembers the neighbours it saw in the observed frames of the last 1.6 s
+(the simulator's visibility memory; without it the rollout's agents ignored a neighbour they had just
+seen that was now out of view). The crowd is then rolled out PRED_FRAMES frames with and without each
+agent, by the rule the ground truth uses (labels.present_removal), with coarser ORCA steps than the
+simulator's own: the cost falls in proportion and the guess is no worse (AUC 0.912 at 10 steps a frame
+against 0.904 at the simulator's 20 on a present test set, docs/notebook/2026-12-15-effect-head.md). A
+model sets its own resolution (ModelConfig.effect_prior_steps); the head trained at 10 reads a prior at
+5 as well (docs/notebook/2026-12-20-effect-coverage.md). ``rollouts`` 1 for two guesses copies the first
+into the second (half the cost; measured there too, and not taken).
 """
 from __future__ import annotations
 

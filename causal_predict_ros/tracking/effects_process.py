@@ -54,8 +54,9 @@ def _answer(conn, compute, niceness: int) -> None:
     """Serve requests, at the lower priority ``niceness``, until the parent closes the pipe: each one's
     ``compute(request)``, or the traceback of what it raised (the parent logs it and goes on). What the
     child loaded before (its model, the rollout prior's numba code) it loaded at its parent's priority:
-    compiled at the lowest one beside a busy node, the rollout took longer than a 25 s stream (no prior
-    at all), and a child stopped before it finished left numba nothing to cache for the next start."""
+    compiled at the lowest one beside a busy node, the rollout took longer than the hostile-input test's
+    12 s stream and its warm-up (no prior at all), and a child stopped before it finished left numba
+    nothing to cache for the next start."""
     os.nice(niceness)
     conn.send("ready")
     while True:
@@ -76,13 +77,14 @@ def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn
     allocator.no_primitive_cache()                     # the removal pass's shapes change every call
     try:
         predictor = Predictor.load(model, threads=threads, estimator=estimator)
+        if predictor.estimator == "head":
+            predictor.rollout_prior(np.zeros((1, OBS_FRAMES, 2)))      # compiled (or loaded from the cache) now
     except CausalPredictError as e:                    # reported to the parent, which raises it
         conn.send(f"{type(e).__name__}: {e}")
         return
     except Exception:                                  # a bug: the parent gets its traceback
         conn.send(traceback.format_exc())
         return
-    predictor.rollout_prior(np.zeros((1, OBS_FRAMES, 2)))      # compiled (or loaded from the cache) now
 
     def compute(request):
         kind, *args = request
@@ -100,7 +102,11 @@ def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, conn) ->
     _child_setup(threads, PRIOR_NAME)
     from ..model.histories import check_history
     from ..sim.prior import prior_effects
-    prior_effects(np.zeros((1, 1, OBS_FRAMES, 2)), guesses, steps)     # compiled (or loaded from the cache) now
+    try:
+        prior_effects(np.zeros((1, 1, OBS_FRAMES, 2)), guesses, steps)     # compiled (or loaded from the cache) now
+    except Exception:                                  # a bug: the parent gets its traceback
+        conn.send(traceback.format_exc())
+        return
     _answer(conn, lambda history: prior_effects(check_history(history)[None], guesses, steps)[0], niceness)
 
 

@@ -4,6 +4,7 @@
     NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py head OPEN DENSITY [MODEL]
     NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py ensemble OPEN DENSITY
     NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py indirect OPEN [OPEN ...]
+    NUMBA_NUM_THREADS=1 .venv/bin/python docs/notebook/probes/prior_memory.py dating OPEN DENSITY
 
 Before 2026-12-20 the prior's rollout started with nobody seen, and took the simulator's visibility memory
 (80 steps) in its own coarser steps (3.2 s at 10 a frame, 6.4 s at 5). ``before`` rebuilds that rollout
@@ -11,7 +12,8 @@ here; ``after`` is sim/prior.py (memory of 1.6 s, seeded from the observed frame
 by itself on the ego's rows (with goal-direction ensembles, not taken); ``head`` scores MODEL's head
 (default synthetic_effect_head) with either prior, by tools/effect_targets.py's scorecard; ``ensemble``
 the shipped head with a goal ensemble's mean as its second guess; ``indirect`` how the shipped head's
-estimates sit against the truth by category.
+estimates sit against the truth by category; ``dating`` a sighting dated half a frame later, a fifth frame
+counted (agreement with the simulator's memory, the prior alone, the shipped head).
 """
 from __future__ import annotations
 
@@ -125,6 +127,40 @@ def indirect(*paths: str) -> None:
                   f"below half the truth {np.mean(e < 0.5 * t):.2f}", flush=True)
 
 
+def midpoint_sightings(history: np.ndarray, p: SimParams) -> np.ndarray:
+    """sim/prior.last_sightings with a sighting at lag L >= 1 dated at L - 0.5 frames, and lag 4 counted."""
+    from causal_predict_ros.sim.engine import NEVER
+    from causal_predict_ros.sim.visibility import memory_frames, seen
+    T = history.shape[2]
+    frames = min(T, memory_frames(p) + 1)
+    lag = frames - 1 - np.arange(frames)
+    when = np.where(lag > 0, -np.round((lag - 0.5) * p.steps_per_frame), 0).astype(np.int64)
+    return np.where(seen(history, p)[:, :, T - frames:], when[:, None], NEVER).max(axis=2)
+
+
+def dating(open_area: str, density: str) -> None:
+    from causal_predict_ros.sim import scenarios
+    from causal_predict_ros.sim.engine import rollout
+    crowd = Crowd.from_arrays(*scenarios.sample_batch("open_area", 20, np.random.default_rng(4)))
+    traj, _ = rollout(crowd, 8, SimParams())
+    pairs = crowd.present[:, :, None] & crowd.present[:, None, :] & ~np.eye(crowd.shape[1], dtype=bool)
+    remembered = crowd.step_count - crowd.last_seen < SimParams().visibility_window
+    p = sim_prior.params(10)
+    for name, rule in (("at the frame", sim_prior.last_sightings), ("half a frame later", midpoint_sightings)):
+        print(f"sighting dated {name}: agrees with the simulator's memory on "
+              f"{(remembered == (-rule(traj, p) < p.visibility_window))[pairs].mean():.4f} of the pairs")
+    scenes = load_scenes(open_area)
+    h = scenes.past.astype(np.float64)
+    score_alone("prior alone, 5 steps, dated at the frame", sim_prior.prior_effects(h, 1, 5)[..., 0], scenes)
+    shipped = sim_prior.last_sightings
+    sim_prior.last_sightings = midpoint_sightings
+    try:
+        score_alone("prior alone, 5 steps, half a frame later", sim_prior.prior_effects(h, 1, 5)[..., 0], scenes)
+        head(open_area, density, rules=[("dated half a frame later", sim_prior.prior_effects)])
+    finally:
+        sim_prior.last_sightings = shipped
+
+
 def head(open_area: str, density: str, model: str = "synthetic_effect_head", rules=None) -> None:
     sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tools"))
     from effect_targets import score
@@ -145,4 +181,5 @@ def head(open_area: str, density: str, model: str = "synthetic_effect_head", rul
 
 
 if __name__ == "__main__":
-    {"alone": alone, "head": head, "ensemble": ensemble, "indirect": indirect}[sys.argv[1]](*sys.argv[2:])
+    {"alone": alone, "head": head, "ensemble": ensemble, "indirect": indirect,
+     "dating": dating}[sys.argv[1]](*sys.argv[2:])

@@ -209,18 +209,16 @@ def test_the_rollout_prior_remembers_whom_each_agent_saw_as_the_simulator_does()
         assert p.visibility_window * p.dt == pytest.approx(SimParams().visibility_window * SimParams().dt)
     crowd = Crowd.from_arrays(*scenarios.sample_batch("open_area", 20, np.random.default_rng(4)))
     traj, _ = rollout(crowd, 8, SimParams())
-    sim = SimParams()
-    remembered = (crowd.step_count - crowd.last_seen < sim.visibility_window) & crowd.present[:, :, None] \
-        & crowd.present[:, None, :]
+    remembered = crowd.step_count - crowd.last_seen < SimParams().visibility_window
     p = params(10)
     recalled = last_sightings(traj, p) > -p.visibility_window
-    pairs = crowd.present[:, :, None] & crowd.present[:, None, :] & ~np.eye(crowd.shape[1], dtype=bool)
+    both = crowd.present[:, :, None] & crowd.present[:, None, :]
+    pairs = both & ~np.eye(crowd.shape[1], dtype=bool)
     in_view_now = seen(traj, p)[:, :, -1]                       # all the rollout knew at its first step before
     # The kernel looks every 0.02 s, the frames every 0.4 s: 99.4% and 95.5% on 2026-12-20.
     agree, before = (remembered == recalled)[pairs].mean(), (remembered == in_view_now)[pairs].mean()
     assert remembered[pairs].mean() > 0.5 and agree > 0.99 and agree > before + 0.02, (agree, before)
-    never = ~(crowd.present[:, :, None] & crowd.present[:, None, :])
-    assert (last_sightings(traj, p)[never] == NEVER).all()
+    assert (last_sightings(traj, p)[~both] == NEVER).all()
 
 
 def test_a_sighting_is_dated_in_the_rollouts_steps_and_forgotten_after_1_6_s():

@@ -20,10 +20,9 @@ from ros_probe import ENV, NodeProcess, child_named, diagnostic, tracks_cloud
 CROWD_IDS = np.arange(1, 13)
 # The node and its child processes together. Bounded: over the hostile stream's last third, no more than
 # GROWTH above their peak over its first two thirds (growth of more than about a tenth over the last 4 s; the
-# queue that grew to 5.5 GB before 718f438 broke this), and under RSS_BUDGET_MB, a robot's budget, whatever
-# the machine. The resident
-# size itself differs by machine and packages: 1,135-1,150 MB, then 1,500 MB after a fresh install, 1,478 MB in
-# CI, on the same code (docs/benchmarks.md).
+# queue that grew to 5.5 GB before 718f438 broke this), and under RSS_BUDGET_MB, a robot's budget. The resident
+# size itself moves with numba's cache: 1,151 MB warm, 1,207 MB cold on 2026-12-20; 1,478-1,503 MB before the
+# children compiled the rollout ahead of the stream (docs/benchmarks.md).
 GROWTH = 0.1
 RSS_BUDGET_MB = 2000
 

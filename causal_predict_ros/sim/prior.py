@@ -41,7 +41,8 @@ def last_sightings(history: np.ndarray, p: SimParams) -> np.ndarray:
     j in the observed frames still within the visibility memory; NEVER where it did not."""
     T = history.shape[2]
     frames = min(T, memory_frames(p))
-    sighted = seen(history, p)[:, :, T - frames:]                    # (B, i, t, j)
+    # Those frames and the one before them, for their velocities (which way each agent looked).
+    sighted = seen(history[:, :, max(0, T - frames - 1):], p)[:, :, -frames:]       # (B, i, t, j)
     lag = frames - 1 - np.arange(frames)                             # frames before the present
     steps = np.where(sighted, -lag[:, None] * p.steps_per_frame, NEVER)
     return steps.max(axis=2)

@@ -16,6 +16,12 @@ def seen(traj: np.ndarray, p: SimParams = SimParams(), frame_dt: float = FRAME_D
     """(..., N, T, N) bool: j in i's field of view and range at frame t, by the simulator's rule, for
     trajectories (..., N, T, 2), NaN where not observed (velocities from consecutive frames; the first
     frame takes the second's)."""
+    return _sightings(traj, p, frame_dt)[0]
+
+
+def _sightings(traj: np.ndarray, p: SimParams, frame_dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`seen`, and the distances (..., N, T, N) [i, t, j] it was decided on (NaN where either is
+    unobserved)."""
     N, T = traj.shape[-3:-1]
     valid = np.isfinite(traj).all(-1)                               # (..., N, T)
     vel = np.full_like(traj, np.nan)
@@ -30,7 +36,7 @@ def seen(traj: np.ndarray, p: SimParams = SimParams(), frame_dt: float = FRAME_D
     cos_half = np.cos(np.deg2rad(p.fov_deg / 2.0))
     out = both & (dist < p.neighbor_dist) & ((speed == 0) | (dist < p.near_radius) | (ahead >= cos_half * dist * speed))
     out[..., np.arange(N), :, np.arange(N)] = False                 # nobody is their own neighbour
-    return out
+    return out, dist
 
 
 def memory_frames(p: SimParams = SimParams(), frame_dt: float = FRAME_DT) -> int:
@@ -41,9 +47,8 @@ def memory_frames(p: SimParams = SimParams(), frame_dt: float = FRAME_DT) -> int
 def neighbour_sets(traj: np.ndarray, p: SimParams = SimParams(), frame_dt: float = FRAME_DT) -> np.ndarray:
     """(N, T, N) bool: j in i's neighbour set at frame t. traj (N, T, 2), NaN where not observed."""
     T = traj.shape[1]
-    now = seen(traj, p, frame_dt)
-    dist = np.linalg.norm(np.swapaxes(traj[None] - traj[:, None], 1, 2), axis=-1)   # (i, t, j)
-    in_range = np.isfinite(dist) & (dist < p.neighbor_dist)
+    now, dist = _sightings(traj, p, frame_dt)
+    in_range = dist < p.neighbor_dist                               # False where NaN: unobserved
     recent = np.zeros_like(now)
     for lag in range(memory_frames(p, frame_dt)):
         recent[:, lag:] |= now[:, :T - lag]

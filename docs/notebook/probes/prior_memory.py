@@ -42,19 +42,16 @@ def rollout_start(h: np.ndarray):
     return valid[:, :, -1], pos, vel, heading
 
 
-def before(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 10, angles=(0.0,)) -> np.ndarray:
-    """(B, N, N, guesses x len(angles)): the prior as it was (no memory, window in coarse steps); goal
-    directions turned by ``angles`` degrees for the ensembles."""
+def before(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 10) -> np.ndarray:
+    """(B, N, N, guesses): the prior as it was before 659504c (nobody remembered, the memory counted in the
+    rollout's own steps)."""
     h = np.asarray(history, np.float64)
     present, pos, vel, heading = rollout_start(h)
     p = SimParams(dt=FRAME_DT / steps_per_frame, steps_per_frame=steps_per_frame)
     out = []
-    for base in [heading, vel][:guesses]:
-        for a in angles:
-            c, s = np.cos(np.deg2rad(a)), np.sin(np.deg2rad(a))
-            d = np.stack([c * base[..., 0] - s * base[..., 1], s * base[..., 0] + c * base[..., 1]], -1)
-            crowd = Crowd.from_arrays(pos, vel, sim_prior._ahead(pos, d), present)
-            out.append(np.nan_to_num(present_removal(crowd, PRED_FRAMES, p)[3]))
+    for direction in [heading, vel][:guesses]:
+        crowd = Crowd.from_arrays(pos, vel, sim_prior._ahead(pos, direction), present)
+        out.append(np.nan_to_num(present_removal(crowd, PRED_FRAMES, p)[3]))
     return np.stack(out, -1).astype(np.float32)
 
 
@@ -64,9 +61,8 @@ def after_ensemble(history: np.ndarray, steps_per_frame: int, angles) -> np.ndar
     out = []
     for a in angles:
         c, s = np.cos(np.deg2rad(a)), np.sin(np.deg2rad(a))
-        turn = np.array([[c, s], [-s, c]])
-        # Turning every track about its own last position turns its heading and velocity alike; the
-        # rollout is then turned back. Only the goal's direction is meant to change, so turn the goal only:
+        turn = np.array([[c, s], [-s, c]])          # a row vector @ turn: turned by a degrees
+        # Only the goal's direction changes: sim/prior.py's goal rule, swapped for one that turns it first.
         original = sim_prior._ahead
         sim_prior._ahead = lambda pos, d, turn=turn, original=original: original(pos, d @ turn)
         try:

@@ -30,3 +30,7 @@ EFFECT_ESTIMATOR_HELP = ("how effects are estimated: model (the model's own way:
 # test sets its effects separate causal from non-causal neighbours with AUC 0.947, where removing each
 # agent from the ranking model gave 0.72 (docs/results.md, "Causal effects online").
 DEFAULT_MODEL = "synthetic_effect_head"
+
+# `bag play --clock`: /clock ticks per wall second between messages, as ros2 bag play's default
+# (nodes/bag_player.py says why they follow the wall clock).
+PLAY_CLOCK_HZ = 40.0

@@ -203,6 +203,36 @@ def test_play_clock_drives_a_sim_time_predictor(probe, tmp_path):
         assert pred.stop() == 0
 
 
+class _Sent:
+    """A stand-in publisher: what was published, in order."""
+
+    def __init__(self):
+        self.sent = []
+
+    def publish(self, msg):
+        self.sent.append(msg)
+
+
+def test_play_clock_ticks_follow_the_wall_clock_not_the_rate(tmp_path):
+    """Between two messages /clock ticks at --clock-hz per wall second, whatever the rate: at rate 4 and
+    40 Hz a tick is 0.1 s of bag time (at 0.01 s of bag time a tick, as before, a played ETH-UCY scene
+    woke a sim-time predictor 400 times a second)."""
+    import threading
+
+    from causal_predict_ros.nodes.bag_player import Player
+    bag = tmp_path / "walkers"
+    stamps = write_tracks_bag(bag, 2.0, rate_hz=2.5)                    # 0.4 s apart, as ETH-UCY's frames
+    tracks, clock = _Sent(), _Sent()
+    with bagio.open_bag(bag) as reader:
+        player = Player({c.id: tracks for c in reader.connections}, clock, 4.0, threading.Event(), 40.0)
+        assert player.play(reader, reader.connections) == len(stamps)
+    ticks = [to_sec(Time(sec=m.clock.sec, nanosec=m.clock.nanosec)) for m in clock.sent]
+    expected = [stamps[0]] + [a + k * 0.1 for a, b in zip(stamps, stamps[1:]) for k in range(1, 5) if
+                              a + k * 0.1 < b - 1e-9] + stamps[1:]
+    assert ticks == pytest.approx(sorted(expected), abs=1e-6)
+    assert len(ticks) == 4 * len(stamps) - 3                            # three ticks and the message, a frame
+
+
 def test_play_loop_starts_again_until_sigint(probe, tmp_path):
     bag = tmp_path / "short"
     stamps = write_tracks_bag(bag, 2.0, start=2000.0)
@@ -256,6 +286,7 @@ def test_an_installed_custom_type_is_embedded_from_its_msg_file(tmp_path, monkey
     (["play", "{tmp}/nothing"], "no such bag"),
     (["play", "{tmp}/folder"], "not a rosbag2 bag"),
     (["play", "{tmp}/nothing", "--rate", "0"], "--rate must be > 0"),
+    (["play", "{tmp}/nothing", "--clock", "--clock-hz", "-5"], "--clock-hz must be > 0"),
     (["record", "--out", "{tmp}/folder"], "already exists"),
     (["record", "--out", "{tmp}/new", "--topics", "not a topic"], "not a valid topic name"),
 ])

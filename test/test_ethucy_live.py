@@ -91,12 +91,13 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     s = scorer.summary()
     assert len(tracks) >= 0.9 * frames             # (the player waits for the node, not for this probe)
     unforecast = sorted({to_sec(m.header.stamp) for m in tracks} - {to_sec(m.header.stamp) for m in forecasts})
-    # 0.8: after the heavy ETH-UCY training tests the node forecast 82-88% of the whole bag's frames in three
-    # of five runs on 2026-12-20 (>= 90% otherwise and alone; cause not found: docs/notebook/2026-12-20-stale-prior.md).
-    # Scored forecasts: 1,084 and 1,222 (3.0-3.4 a frame) in the first two runs of this part.
-    assert len(forecasts) >= 0.8 * len(tracks) and s["scored"] >= 2.5 * frames, (
+    # The node keeps up with the 4x stream (0.1 s a frame): 356-357 of the 357 frames it accepted here, right after
+    # the ETH-UCY training tests and beside a busy process alike (2026-12-20). It forecast 77-90% of them
+    # while the player ticked /clock every 0.01 s of bag time, 400 times a second at 4x, and the node spent
+    # most of a core on those ticks (docs/notebook/2026-12-20-clock-ticks.md).
+    assert len(forecasts) >= 0.9 * len(tracks) and s["scored"] >= 2.5 * frames, (
         diag, unforecast[:5], unforecast[-5:], len(unforecast))
-    assert len(probe.messages("/crowd/causal_effects")) >= 0.8 * len(forecasts), diag   # effects with the forecasts
+    assert len(probe.messages("/crowd/causal_effects")) >= 0.9 * len(forecasts), diag   # effects with the forecasts
     # The node's path, replayed: the bag's frames, forecast offline at the stamps it forecast. (Which frames
     # it forecasts depends on the machine's load; the whole bag's offline ADE differed from the live one by
     # 0.3% here and 2.7% in CI, on 1,242 against 1,191 scored forecasts. A frame its best-effort subscription

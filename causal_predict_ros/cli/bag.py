@@ -9,7 +9,7 @@ import importlib
 from pathlib import Path
 
 from ..bags.bagio import STORAGES
-from ..constants import EFFECT_ESTIMATOR_HELP, EFFECT_ESTIMATORS
+from ..constants import EFFECT_ESTIMATOR_HELP, EFFECT_ESTIMATORS, PLAY_CLOCK_HZ
 
 
 def _lazy(module: str, function: str = "run"):
@@ -45,6 +45,8 @@ def add_parser(sub) -> None:
     play.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1.0)")
     play.add_argument("--loop", action="store_true", help="start again at the end")
     play.add_argument("--clock", action="store_true", help="publish /clock from the bag's time (use_sim_time)")
+    play.add_argument("--clock-hz", type=float, default=PLAY_CLOCK_HZ, metavar="HZ",
+                      help="with --clock: /clock ticks per wall second between messages (default %(default)g)")
     play.add_argument("--topics", nargs="+", help="topics to play (default: all)")
     play.set_defaults(run=_lazy("..nodes.bag_player"))
 

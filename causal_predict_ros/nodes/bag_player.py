@@ -2,10 +2,14 @@
 
 Messages go out as the serialized bytes the bag holds, in receive order, spaced as they were received
 divided by ``--rate``; the first one at once. ``--loop`` starts again at the end. With ``--clock``, /clock
-carries the bag's time: the receive time of each message, just before it is published, and every 0.01 s of
-bag time in between, so that nodes with use_sim_time see time advance smoothly; when a loop starts again,
-time jumps back to the bag's start, as with ros2 bag play. A recorded /clock is then left out. A topic whose
-type has no Python message class here (its package is not installed) is left out with a warning.
+carries the bag's time: the receive time of each message, just before it is published, and in between
+ticks at ``--clock-hz`` a wall second (40 by default, as ros2 bag play's), so that nodes with use_sim_time
+see time advance smoothly. The ticks follow the wall clock, not bag time, because each /clock message
+costs every sim-time node about a millisecond of CPU in its executor: ticks every 0.01 s of bag time
+were 400 a second at --rate 4, and took most of a core from a predictor, which then forecast fewer
+frames (docs/notebook/2026-12-20-clock-ticks.md). When a loop starts again, time jumps back to the bag's
+start, as with ros2 bag play. A recorded /clock is then left out. A topic whose type has no Python
+message class here (its package is not installed) is left out with a warning.
 
 QoS: every publisher (/clock too) is reliable, volatile, depth 10: a reliable publisher reaches reliable and
 best-effort subscribers alike, and keep-last 10 is ROS's default, which never blocks on a slow subscriber.
@@ -35,13 +39,13 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from ..bags import bagio
+from ..constants import PLAY_CLOCK_HZ
 from ..errors import BagError, UsageError
 from .bag_recorder import message_class, stop_on_signals, topic_names
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                  durability=DurabilityPolicy.VOLATILE)
 CLOCK_TOPIC = "/clock"
-TICK_NS = 10_000_000   # /clock between messages every 0.01 s of bag time
 MATCH_WAIT = 2.0       # s, at most, for subscribers before the first message
 SETTLE = 0.25          # s without a new match before the first message
 ACK_WAIT = 1.0         # s, at most, for the last messages to be acknowledged
@@ -50,6 +54,8 @@ ACK_WAIT = 1.0         # s, at most, for the last messages to be acknowledged
 def run(args) -> int:
     if not args.rate > 0:
         raise UsageError(f"--rate must be > 0, not {args.rate:g}")
+    if not args.clock_hz > 0:
+        raise UsageError(f"--clock-hz must be > 0, not {args.clock_hz:g}")
     topics = topic_names(args.topics)
     with bagio.open_bag(args.bag) as reader, stop_on_signals() as stop:   # a bad bag fails before DDS starts
         connections = selected(reader.connections, topics, args.clock)
@@ -72,7 +78,7 @@ def play_bag(reader, connections, args, stop) -> tuple[Player, int]:
         clock = node.create_publisher(Clock, CLOCK_TOPIC, QOS) if args.clock else None
         waiting = list(dict.fromkeys(publishers.values())) + ([clock] if clock else [])
         wait_for_subscribers(waiting, stop)
-        player = Player(publishers, clock, args.rate, stop)
+        player = Player(publishers, clock, args.rate, stop, args.clock_hz)
         playing = [c for c in connections if c.id in publishers]
         passes = 0
         while not stop.is_set() and player.play(reader, playing):
@@ -157,8 +163,9 @@ def wait_for_acks(publishers) -> None:
 class Player:
     """One pass over the bag at a time, paced on the monotonic clock; ``sent`` counts over all passes."""
 
-    def __init__(self, publishers: dict, clock, rate: float, stop):
+    def __init__(self, publishers: dict, clock, rate: float, stop, clock_hz: float = PLAY_CLOCK_HZ):
         self.publishers, self.clock, self.rate, self.stop = publishers, clock, rate, stop
+        self.tick_ns = max(1, round(rate * 1e9 / clock_hz))     # bag time between two ticks
         self.sent = 0
         self.topics: set[str] = set()     # those with a message published
 
@@ -174,8 +181,8 @@ class Player:
             if self.clock is not None:
                 # The ticks between the previous message and this one, then this one's receive time (once for
                 # messages received at the same time).
-                while last_clock is not None and last_clock + TICK_NS < t:
-                    last_clock += TICK_NS
+                while last_clock is not None and last_clock + self.tick_ns < t:
+                    last_clock += self.tick_ns
                     if not self.wait_for(last_clock):
                         return sent
                     self.publish_clock(last_clock)

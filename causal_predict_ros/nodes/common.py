@@ -11,7 +11,7 @@ from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import ColorRGBA, Header
@@ -110,7 +110,12 @@ def main_for(node_class, args=None) -> int:
     rclpy's own signal handler would shut the context down at once, under the node's worker threads,
     which then fail to publish. Instead a signal only asks the spin loop to stop, and the node is torn
     down in order while the context is still valid: its workers and child process first (``close``),
-    then the executor, the node and the context."""
+    then the executor, the node and the context.
+
+    One thread spins: the nodes' callbacks only hand work to their own worker threads, and share one
+    mutually exclusive group anyway, so a thread pool ran nothing in parallel; it only cost each wake-up
+    (a sim-time node wakes for every /clock message) twice the CPU, 2.4 ms against 1.1 ms a tick for a
+    predictor (docs/notebook/2026-12-20-clock-ticks.md)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -118,7 +123,7 @@ def main_for(node_class, args=None) -> int:
     node = executor = None
     try:
         node = node_class()
-        executor = MultiThreadedExecutor(num_threads=2)
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

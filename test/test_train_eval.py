@@ -136,7 +136,8 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, data):
 
 @pytest.mark.parametrize("content, message", [
     (None, "no such config"), ("method: [", "cannot parse"), ('{"methd": "baseline"}', "unknown setting"),
-    ('{"method": "magic"}', "method must be"), ('{"epochs": 0}', "epochs")])
+    ('{"method": "magic"}', "method must be"), ('{"epochs": 0}', "epochs"),
+    ('{"mirror_prob": 1.5}', "mirror_prob must be between 0 and 1")])
 def test_bad_config_one_line_error(tmp_path, content, message):
     cfg = tmp_path / "c.yaml"
     if content is not None:
@@ -243,3 +244,32 @@ def test_others_only_keeps_the_egos_past_and_changes_only_the_others(data):
     assert plain.min() > 1e-3 and np.abs(others).max() < 1e-5
     assert set(evaluate(predictor, bent)["others_only"]) == {"ace_dc", "ace_ic", "slope_direct", "slope_indirect"}
     assert "others_only" not in evaluate(predictor, bent, others_only=False)
+
+
+@pytest.mark.parametrize("method", ["ranking", "augment"])
+def test_mirror_prob_trains_on_the_mirrored_scenes(data, method):
+    """mirror_prob 1: the loss of the scenes mirrored (y -> -y, counterfactuals too) beforehand, exactly (a
+    mirror_prob too small to flip any keeps the random stream the same); and not the loss of the scenes
+    themselves, which the model does not see as the same."""
+    import dataclasses
+
+    import torch
+
+    from causal_predict_ros.model.autobots import Forecaster, ModelConfig
+    from causal_predict_ros.sim.scene_set import load_scenes
+    from causal_predict_ros.train.config import TrainConfig
+    from causal_predict_ros.train.loop import TrainingObjective
+    scenes = load_scenes(data / "train")
+    flip = np.array([1.0, -1.0], np.float32)
+    mirrored = dataclasses.replace(scenes, past=scenes.past * flip, future=scenes.future * flip,
+                                   cf=np.asarray(scenes.cf) * flip)
+    model = Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16)))
+
+    def loss(s, prob: float) -> float:
+        cfg = TrainConfig(method=method, cf_per_scene=3, mirror_prob=prob, pair_min_gap=0.0, margin=1.0)
+        torch.manual_seed(0)
+        return float(TrainingObjective(model, cfg)(s, np.arange(8), np.random.default_rng(0),
+                                                   torch.Generator().manual_seed(0))[0].detach())
+
+    assert loss(scenes, 1.0) == loss(mirrored, 1e-12)
+    assert loss(scenes, 1.0) != loss(scenes, 1e-12)

@@ -57,6 +57,7 @@ class TrainConfig:
     # window then has 8 - lag frames, where the node's had 8: a training scene has no earlier ones.)
     effect_prior_lag: int = 0
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
+    mirror_prob: float = 0.0              # share of training scenes mirrored (y -> -y; loop.mirrored)
     # A windows dataset (bag convert, ethucy prepare) trains on one scene per window rather than one per
     # complete agent: the same targets (every agent is one), a fraction of the passes
     one_scene_per_window: bool = False
@@ -123,8 +124,9 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight"):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) <= 0:
             raise ConfigError(f"{name} must be a positive number, not {getattr(cfg, name)!r}")
-    if not isinstance(cfg.late_start_prob, (int, float)) or not 0 <= cfg.late_start_prob <= 1:
-        raise ConfigError(f"late_start_prob must be between 0 and 1, not {cfg.late_start_prob!r}")
+    for name in ("late_start_prob", "mirror_prob"):
+        if not isinstance(getattr(cfg, name), (int, float)) or not 0 <= getattr(cfg, name) <= 1:
+            raise ConfigError(f"{name} must be between 0 and 1, not {getattr(cfg, name)!r}")
     return cfg
 
 

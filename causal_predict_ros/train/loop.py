@@ -45,6 +45,23 @@ def late_starts(shape, prob: float, rng) -> np.ndarray:
     return late[..., None] & (np.arange(OBS_FRAMES) < first[..., None])
 
 
+def mirrored(n: int, prob: float, rng) -> np.ndarray | None:
+    """(n,) bool: the scenes of a batch to mirror (y -> -y), each with probability ``prob``; None (and no
+    random draw, so that a run without mirroring keeps its random stream) when ``prob`` is 0. The models
+    are rotation-invariant, each agent seen in its own frame, but not mirror-invariant, and a mirrored
+    crowd is as plausible as the real one: the same rules (the simulator's are symmetric) or the same
+    real people seen from the other side."""
+    return rng.random(n) < prob if prob > 0 else None
+
+
+def _mirror(tracks: np.ndarray, flip: np.ndarray | None) -> np.ndarray:
+    """``tracks`` (B, ..., 2) with the y of scenes ``flip`` negated."""
+    if flip is None:
+        return tracks
+    sign = np.where(flip, -1.0, 1.0).astype(tracks.dtype).reshape((-1,) + (1,) * (tracks.ndim - 1))
+    return np.concatenate([tracks[..., :1], tracks[..., 1:] * sign], -1)
+
+
 def _hide(past: np.ndarray, hidden: np.ndarray) -> np.ndarray:
     return np.where(hidden[..., None], np.nan, past).astype(np.float32)
 
@@ -70,15 +87,18 @@ def dropout_off(model):
         model.train(training)
 
 
-def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden, rng, generator, factual):
+def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden, rng, generator, factual,
+                 flip=None):
     """The contrastive or ranking loss over the ego's embeddings in factual and counterfactual scenes.
     ``factual``: the (past, valid) tensors the factual ``memory`` was encoded from (``memory`` None: the
-    factual scenes are encoded here, without dropout, as with compare_without_dropout)."""
+    factual scenes are encoded here, without dropout, as with compare_without_dropout); ``flip``: the
+    factual scenes that were mirrored (their counterfactuals are too)."""
     rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
     if rows.size == 0:           # no counterfactual: exactly zero, still part of the graph (DDP)
         return sum(p.sum() for p in model.parameters()) * 0.0 if memory is None else memory.sum() * 0.0
     assert scenes.cf is not None and scenes.effects is not None     # training sets carry both (load_scenes)
-    past, valid = to_tensors(_hide(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], hidden[rows]))
+    cf_past = _mirror(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], None if flip is None else flip[rows])
+    past, valid = to_tensors(_hide(cf_past, hidden[rows]))
     without_dropout = cfg.compare_without_dropout or memory is None         # None: no factual pass yet
     with dropout_off(model) if without_dropout else nullcontext():
         if without_dropout:                                                  # the factual pass again, without it
@@ -137,9 +157,10 @@ class TrainingObjective(torch.nn.Module):
         if cfg.size_buckets:                              # scenes of many sizes: no pass over padding slots
             scenes, idx = scenes.take(idx).trimmed(), np.arange(len(idx))
         hidden = late_starts(scenes.present[idx].shape, cfg.late_start_prob, rng)
-        seen = _hide(scenes.past[idx], hidden)
+        flip = mirrored(len(idx), cfg.mirror_prob, rng)          # (effects are distances: the same mirrored)
+        seen = _hide(_mirror(scenes.past[idx], flip), hidden)
         past, valid = to_tensors(seen)
-        future = torch.from_numpy(scenes.future[idx])
+        future = torch.from_numpy(_mirror(scenes.future[idx], flip))
         target = torch.from_numpy(scenes.present[idx] & np.isfinite(scenes.future[idx]).all((-1, -2)))
         prior = None
         if cfg.effect_head_weight > 0 and cfg.model.effect_prior:     # from what the model sees: late starts hidden
@@ -162,7 +183,8 @@ class TrainingObjective(torch.nn.Module):
                 rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
             if rows.size:
                 assert scenes.cf is not None    # a training set carries its counterfactuals (load_scenes)
-                cf = scenes.cf[idx[rows], agents].astype(np.float32)               # (M, N, 20, 2)
+                cf = _mirror(scenes.cf[idx[rows], agents].astype(np.float32),
+                             None if flip is None else flip[rows])                  # (M, N, 20, 2)
                 cf_past, cf_valid = to_tensors(_hide(cf[:, :, :OBS_FRAMES], hidden[rows]))
                 cf_target = torch.from_numpy(np.isfinite(cf[:, :, OBS_FRAMES:]).all((-1, -2)))
                 cf_future = torch.from_numpy(cf[:, :, OBS_FRAMES:])
@@ -173,7 +195,7 @@ class TrainingObjective(torch.nn.Module):
                     reg = losses.effect_loss(out["mu"][rows, 0], cf_out["mu"][:, 0], future[rows], cf_future,
                                              cf_target & target[rows])
         elif method in ("contrastive", "ranking"):
-            reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator, (past, valid))
+            reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator, (past, valid), flip)
         weight = cfg.effect_weight if method == "counterfactual" else cfg.regulariser_weight
         return pred + weight * reg + cfg.effect_head_weight * head, pred, reg, head, stats
 

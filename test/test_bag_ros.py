@@ -286,7 +286,8 @@ def test_an_installed_custom_type_is_embedded_from_its_msg_file(tmp_path, monkey
     (["play", "{tmp}/nothing"], "no such bag"),
     (["play", "{tmp}/folder"], "not a rosbag2 bag"),
     (["play", "{tmp}/nothing", "--rate", "0"], "--rate must be > 0"),
-    (["play", "{tmp}/nothing", "--clock", "--clock-hz", "-5"], "--clock-hz must be > 0"),
+    (["play", "{tmp}/nothing", "--clock", "--clock-hz", "-5"], "--clock-hz must be > 0 and <= 1000"),
+    (["play", "{tmp}/nothing", "--clock", "--clock-hz", "inf"], "--clock-hz must be > 0 and <= 1000"),
     (["record", "--out", "{tmp}/folder"], "already exists"),
     (["record", "--out", "{tmp}/new", "--topics", "not a topic"], "not a valid topic name"),
 ])

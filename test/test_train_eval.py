@@ -248,28 +248,37 @@ def test_others_only_keeps_the_egos_past_and_changes_only_the_others(data):
 
 @pytest.mark.parametrize("method", ["ranking", "augment"])
 def test_mirror_prob_trains_on_the_mirrored_scenes(data, method):
-    """mirror_prob 1: the loss of the scenes mirrored (y -> -y, counterfactuals too) beforehand, exactly (a
-    mirror_prob too small to flip any keeps the random stream the same); and not the loss of the scenes
-    themselves, which the model does not see as the same."""
+    """mirror_prob 0.5: exactly the loss of the scenes it draws, mirrored (y -> -y, counterfactuals too)
+    beforehand (a mirror_prob too small to flip any keeps the random stream the same); and not the loss of
+    the scenes themselves, which the model does not see as the same."""
     import dataclasses
 
     import torch
 
+    from causal_predict_ros.constants import OBS_FRAMES
     from causal_predict_ros.model.autobots import Forecaster, ModelConfig
     from causal_predict_ros.sim.scene_set import load_scenes
     from causal_predict_ros.train.config import TrainConfig
     from causal_predict_ros.train.loop import TrainingObjective
     scenes = load_scenes(data / "train")
-    flip = np.array([1.0, -1.0], np.float32)
-    mirrored = dataclasses.replace(scenes, past=scenes.past * flip, future=scenes.future * flip,
-                                   cf=np.asarray(scenes.cf) * flip)
+    idx = np.array([9, 2, 17, 5, 11, 0, 20, 14])
+    # The draws of one batch: late starts (whether, how late), then the scenes to mirror.
+    rng = np.random.default_rng(0)
+    rng.random((len(idx), scenes.present.shape[1]))
+    rng.integers(1, OBS_FRAMES, size=(len(idx), scenes.present.shape[1]))
+    drawn = idx[rng.random(len(idx)) < 0.5]
+    assert 0 < len(drawn) < len(idx)
+    sign = np.ones((len(scenes), 1, 1, 2), np.float32)
+    sign[drawn, ..., 1] = -1.0
+    mirrored = dataclasses.replace(scenes, past=scenes.past * sign, future=scenes.future * sign,
+                                   cf=np.asarray(scenes.cf) * sign[:, None])
     model = Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16)))
 
     def loss(s, prob: float) -> float:
         cfg = TrainConfig(method=method, cf_per_scene=3, mirror_prob=prob, pair_min_gap=0.0, margin=1.0)
         torch.manual_seed(0)
-        return float(TrainingObjective(model, cfg)(s, np.arange(8), np.random.default_rng(0),
+        return float(TrainingObjective(model, cfg)(s, idx, np.random.default_rng(0),
                                                    torch.Generator().manual_seed(0))[0].detach())
 
-    assert loss(scenes, 1.0) == loss(mirrored, 1e-12)
-    assert loss(scenes, 1.0) != loss(scenes, 1e-12)
+    assert loss(scenes, 0.5) == loss(mirrored, 1e-12)
+    assert loss(scenes, 0.5) != loss(scenes, 1e-12)

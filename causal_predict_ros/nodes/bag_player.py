@@ -7,7 +7,9 @@ ticks at ``--clock-hz`` a wall second (40 by default, as ros2 bag play's), so th
 see time advance smoothly. The ticks follow the wall clock, not bag time, because each /clock message
 costs every sim-time node about a millisecond of CPU in its executor: ticks every 0.01 s of bag time
 were 400 a second at --rate 4, and took most of a core from a predictor, which then forecast fewer
-frames (docs/notebook/2026-12-20-clock-ticks.md). When a loop starts again, time jumps back to the bag's
+frames (docs/notebook/2026-12-20-clock-ticks.md). Simulated time then moves in steps of rate / clock-hz
+bag seconds between messages (0.1 s at --rate 4): a sim-time timer faster than clock-hz / rate fires
+once a tick, so raise --clock-hz for one. When a loop starts again, time jumps back to the bag's
 start, as with ros2 bag play. A recorded /clock is then left out. A topic whose type has no Python
 message class here (its package is not installed) is left out with a warning.
 
@@ -49,13 +51,14 @@ CLOCK_TOPIC = "/clock"
 MATCH_WAIT = 2.0       # s, at most, for subscribers before the first message
 SETTLE = 0.25          # s without a new match before the first message
 ACK_WAIT = 1.0         # s, at most, for the last messages to be acknowledged
+MAX_CLOCK_HZ = 1000.0  # /clock ticks a wall second, at most
 
 
 def run(args) -> int:
     if not args.rate > 0:
         raise UsageError(f"--rate must be > 0, not {args.rate:g}")
-    if not args.clock_hz > 0:
-        raise UsageError(f"--clock-hz must be > 0, not {args.clock_hz:g}")
+    if not 0 < args.clock_hz <= MAX_CLOCK_HZ:
+        raise UsageError(f"--clock-hz must be > 0 and <= {MAX_CLOCK_HZ:g}, not {args.clock_hz:g}")
     topics = topic_names(args.topics)
     with bagio.open_bag(args.bag) as reader, stop_on_signals() as stop:   # a bad bag fails before DDS starts
         connections = selected(reader.connections, topics, args.clock)

@@ -112,8 +112,8 @@ def main_for(node_class, args=None) -> int:
     down in order while the context is still valid: its workers and child process first (``close``),
     then the executor, the node and the context.
 
-    One thread spins: the nodes' callbacks only hand work to their own worker threads, and share one
-    mutually exclusive group anyway, so a thread pool ran nothing in parallel; it only cost each wake-up
+    One thread spins: the nodes' callbacks (and rclpy's /clock and parameter ones) all sit in the node's
+    default, mutually exclusive callback group, so a thread pool never ran two at once; it only cost each wake-up
     (a sim-time node wakes for every /clock message) twice the CPU, 2.4 ms against 1.1 ms a tick for a
     predictor (docs/notebook/2026-12-20-clock-ticks.md)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

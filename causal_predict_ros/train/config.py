@@ -57,7 +57,7 @@ class TrainConfig:
     # window then has 8 - lag frames, where the node's had 8: a training scene has no earlier ones.)
     effect_prior_lag: int = 0
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
-    mirror_prob: float = 0.0              # share of training scenes mirrored (y -> -y; loop.mirrored)
+    mirror_prob: float = 0.0              # share of scenes with a prediction loss mirrored (loop.mirrored)
     # A windows dataset (bag convert, ethucy prepare) trains on one scene per window rather than one per
     # complete agent: the same targets (every agent is one), a fraction of the passes
     one_scene_per_window: bool = False

@@ -48,9 +48,11 @@ def late_starts(shape, prob: float, rng) -> np.ndarray:
 def mirrored(n: int, prob: float, rng) -> np.ndarray | None:
     """(n,) bool: the scenes of a batch to mirror (y -> -y), each with probability ``prob``; None (and no
     random draw, so that a run without mirroring keeps its random stream) when ``prob`` is 0. The models
-    are rotation-invariant, each agent seen in its own frame, but not mirror-invariant, and a mirrored
-    crowd is as plausible as the real one: the same rules (the simulator's are symmetric) or the same
-    real people seen from the other side."""
+    see each moving agent in its own frame, so turning a scene changes little, but mirroring does. The
+    simulator's rules are symmetric; whether real crowds are (people keep to one side) is what a run
+    with it measures. Mirrored are the scenes that carry a prediction loss (the real batch of sim-to-real,
+    and the simulated one of vanilla and augment), not the simulated scenes of the contrastive and ranking
+    regularisers."""
     return rng.random(n) < prob if prob > 0 else None
 
 

@@ -2,7 +2,9 @@
 the scene's mirror image (y -> -y, mirrored back), against the plain forecast. The models are
 rotation-invariant (each agent in its own frame) but not mirror-invariant.
 
-    .venv/bin/python docs/notebook/probes/mirror_forecast.py data/ethucy [--methods ranking baseline]
+    .venv/bin/python docs/notebook/probes/mirror_forecast.py data/ethucy [--methods ranking baseline] [--runs DIR]
+
+``--runs DIR``: the models DIR/<fold>/<method>_100_s0/best.pt of an `ethucy experiments` run instead.
 """
 import argparse
 import json
@@ -25,11 +27,13 @@ class Mirrored(Predictor):
 ap = argparse.ArgumentParser()
 ap.add_argument("data")
 ap.add_argument("--methods", nargs="+", default=["ranking", "baseline"])
+ap.add_argument("--runs")
 args = ap.parse_args()
 out: dict = {}
 for method in args.methods:
     for fold in FOLDS:
-        base = Predictor.load(f"ethucy_{fold}_{method}", threads=2)
+        name = f"{args.runs}/{fold}/{method}_100_s0/best.pt" if args.runs else f"ethucy_{fold}_{method}"
+        base = Predictor.load(name, threads=1)
         scenes = load_scenes(f"{args.data}/{fold}/test", with_counterfactuals=False, one_per_window=True)
         plain = all_agent_scores(base, scenes)
         mirrored = all_agent_scores(Mirrored(base.model, base.metadata, base.estimator), scenes)

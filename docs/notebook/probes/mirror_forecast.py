@@ -1,6 +1,6 @@
 """Probe: ETH-UCY test ADE/FDE of the shipped fold models with each forecast averaged with the forecast of
-the scene's mirror image (y -> -y, mirrored back), against the plain forecast. The models are
-rotation-invariant (each agent in its own frame) but not mirror-invariant.
+the scene's mirror image (y -> -y, mirrored back), against the plain forecast. The models see each
+moving agent in its own frame, so turning a scene changes little; mirroring it does.
 
     .venv/bin/python docs/notebook/probes/mirror_forecast.py data/ethucy [--methods ranking baseline] [--runs DIR]
 

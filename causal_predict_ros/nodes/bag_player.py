@@ -41,7 +41,6 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from ..bags import bagio
-from ..constants import PLAY_CLOCK_HZ
 from ..errors import BagError, UsageError
 from .bag_recorder import message_class, stop_on_signals, topic_names
 
@@ -166,7 +165,7 @@ def wait_for_acks(publishers) -> None:
 class Player:
     """One pass over the bag at a time, paced on the monotonic clock; ``sent`` counts over all passes."""
 
-    def __init__(self, publishers: dict, clock, rate: float, stop, clock_hz: float = PLAY_CLOCK_HZ):
+    def __init__(self, publishers: dict, clock, rate: float, stop, clock_hz: float):
         self.publishers, self.clock, self.rate, self.stop = publishers, clock, rate, stop
         self.tick_ns = max(1, round(rate * 1e9 / clock_hz))     # bag time between two ticks
         self.sent = 0

@@ -102,12 +102,15 @@ def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, conn) ->
     _child_setup(threads, PRIOR_NAME)
     from ..model.histories import check_history
     from ..sim.prior import prior_effects
+
+    def compute(history):
+        return prior_effects(check_history(history)[None], guesses, steps)[0]
     try:
-        prior_effects(np.zeros((1, 1, OBS_FRAMES, 2)), guesses, steps)     # compiled (or loaded from the cache) now
+        compute(np.zeros((1, OBS_FRAMES, 2)))          # a first request: compiled (or loaded from the cache) now
     except Exception:                                  # a bug: the parent gets its traceback
         conn.send(traceback.format_exc())
         return
-    _answer(conn, lambda history: prior_effects(check_history(history)[None], guesses, steps)[0], niceness)
+    _answer(conn, compute, niceness)
 
 
 class _Child:

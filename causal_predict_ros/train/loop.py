@@ -56,12 +56,13 @@ def mirrored(n: int, prob: float, rng) -> np.ndarray | None:
     return rng.random(n) < prob if prob > 0 else None
 
 
-def _mirror(tracks: np.ndarray, flip: np.ndarray | None) -> np.ndarray:
-    """``tracks`` (B, ..., 2) with the y of scenes ``flip`` negated."""
+def _mirror(tracks: np.ndarray, flip: np.ndarray | None, rows=slice(None)) -> np.ndarray:
+    """``tracks`` (B, ..., 2), one per batch row ``rows``, with y negated where ``flip[rows]``."""
     if flip is None:
         return tracks
-    sign = np.where(flip, -1.0, 1.0).astype(tracks.dtype).reshape((-1,) + (1,) * (tracks.ndim - 1))
-    return np.concatenate([tracks[..., :1], tracks[..., 1:] * sign], -1)
+    sign = np.ones((len(tracks),) + (1,) * (tracks.ndim - 2) + (2,), tracks.dtype)
+    sign[flip[rows], ..., 1] = -1.0
+    return tracks * sign
 
 
 def _hide(past: np.ndarray, hidden: np.ndarray) -> np.ndarray:
@@ -99,8 +100,7 @@ def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden,
     if rows.size == 0:           # no counterfactual: exactly zero, still part of the graph (DDP)
         return sum(p.sum() for p in model.parameters()) * 0.0 if memory is None else memory.sum() * 0.0
     assert scenes.cf is not None and scenes.effects is not None     # training sets carry both (load_scenes)
-    cf_past = _mirror(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], None if flip is None else flip[rows])
-    past, valid = to_tensors(_hide(cf_past, hidden[rows]))
+    past, valid = to_tensors(_hide(_mirror(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], flip, rows), hidden[rows]))
     without_dropout = cfg.compare_without_dropout or memory is None         # None: no factual pass yet
     with dropout_off(model) if without_dropout else nullcontext():
         if without_dropout:                                                  # the factual pass again, without it
@@ -185,8 +185,7 @@ class TrainingObjective(torch.nn.Module):
                 rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
             if rows.size:
                 assert scenes.cf is not None    # a training set carries its counterfactuals (load_scenes)
-                cf = _mirror(scenes.cf[idx[rows], agents].astype(np.float32),
-                             None if flip is None else flip[rows])                  # (M, N, 20, 2)
+                cf = _mirror(scenes.cf[idx[rows], agents].astype(np.float32), flip, rows)    # (M, N, 20, 2)
                 cf_past, cf_valid = to_tensors(_hide(cf[:, :, :OBS_FRAMES], hidden[rows]))
                 cf_target = torch.from_numpy(np.isfinite(cf[:, :, OBS_FRAMES:]).all((-1, -2)))
                 cf_future = torch.from_numpy(cf[:, :, OBS_FRAMES:])

@@ -137,7 +137,9 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, data):
 @pytest.mark.parametrize("content, message", [
     (None, "no such config"), ("method: [", "cannot parse"), ('{"methd": "baseline"}', "unknown setting"),
     ('{"method": "magic"}', "method must be"), ('{"epochs": 0}', "epochs"),
-    ('{"mirror_prob": 1.5}', "mirror_prob must be between 0 and 1")])
+    ('{"mirror_prob": 1.5}', "mirror_prob must be between 0 and 1"),
+    ('{"scale_range": 0.5}', "scale_range must be a number from 1"),
+    ('{"scale_range": 1.5, "method": "ranking"}', "scale_range scales tracks, not effect labels")])
 def test_bad_config_one_line_error(tmp_path, content, message):
     cfg = tmp_path / "c.yaml"
     if content is not None:
@@ -282,3 +284,36 @@ def test_mirror_prob_trains_on_the_mirrored_scenes(data, method):
 
     assert loss(scenes, 0.5) == loss(mirrored, 1e-12)
     assert loss(scenes, 0.5) != loss(scenes, 1e-12)
+
+
+def test_scale_range_trains_on_the_scaled_scenes(data):
+    """scale_range 1.5: the loss of the batch's scenes each scaled beforehand by the factor it draws, from
+    1/1.5 to 1.5 (after the late-start draws, in the order of the batch's rows); not the loss of the scenes
+    themselves."""
+    import dataclasses
+
+    import torch
+
+    from causal_predict_ros.constants import OBS_FRAMES
+    from causal_predict_ros.model.autobots import Forecaster, ModelConfig
+    from causal_predict_ros.sim.scene_set import load_scenes
+    from causal_predict_ros.train.config import TrainConfig
+    from causal_predict_ros.train.loop import TrainingObjective
+    scenes = load_scenes(data / "train")
+    idx = np.array([9, 2, 17, 5, 11, 0, 20, 14])
+    rng = np.random.default_rng(0)
+    rng.random((len(idx), scenes.present.shape[1]))
+    rng.integers(1, OBS_FRAMES, size=(len(idx), scenes.present.shape[1]))
+    factor = np.ones((len(scenes), 1, 1, 1), np.float32)
+    factor[idx, 0, 0, 0] = np.exp(rng.uniform(-1.0, 1.0, len(idx)) * np.log(1.5))
+    assert factor[idx].min() < 0.9 and factor[idx].max() > 1.1
+    scaled = dataclasses.replace(scenes, past=scenes.past * factor, future=scenes.future * factor)
+    model = Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16)))
+
+    def loss(s, scale_range: float) -> float:
+        torch.manual_seed(0)
+        return float(TrainingObjective(model, TrainConfig(scale_range=scale_range))(
+            s, idx, np.random.default_rng(0), torch.Generator().manual_seed(0))[0].detach())
+
+    assert loss(scenes, 1.5) == pytest.approx(loss(scaled, 1.0), rel=1e-5)
+    assert loss(scenes, 1.5) != pytest.approx(loss(scenes, 1.0), rel=1e-3)

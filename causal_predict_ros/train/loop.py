@@ -56,13 +56,29 @@ def mirrored(n: int, prob: float, rng) -> np.ndarray | None:
     return rng.random(n) < prob if prob > 0 else None
 
 
-def _mirror(tracks: np.ndarray, flip: np.ndarray | None, rows=slice(None)) -> np.ndarray:
-    """``tracks`` (B, ..., 2), one per batch row ``rows``, with y negated where ``flip[rows]``."""
-    if flip is None:
+def scene_transforms(n: int, cfg, rng) -> np.ndarray | None:
+    """(n, 2) per-scene factors on x and y: -1 on y for a mirrored scene (``mirrored``), and a common
+    scale drawn log-uniformly from [1/scale_range, scale_range] when scale_range > 1 (a scaled scene has
+    its speeds, accelerations and spacings scaled alike: the same crowd faster or slower). None when
+    neither is on, so that such a run draws nothing."""
+    flip = mirrored(n, cfg.mirror_prob, rng)
+    scale = np.exp(rng.uniform(-1.0, 1.0, n) * np.log(cfg.scale_range)) if cfg.scale_range > 1 else None
+    if flip is None and scale is None:
+        return None
+    factors = np.ones((n, 2), np.float32)
+    if flip is not None:
+        factors[flip, 1] = -1.0
+    if scale is not None:
+        factors *= scale[:, None].astype(np.float32)
+    return factors
+
+
+def _transformed(tracks: np.ndarray, factors: np.ndarray | None, rows=slice(None)) -> np.ndarray:
+    """``tracks`` (B, ..., 2), one per batch row ``rows``, times that row's ``factors`` (scene_transforms)."""
+    if factors is None:
         return tracks
-    sign = np.ones((len(tracks),) + (1,) * (tracks.ndim - 2) + (2,), tracks.dtype)
-    sign[flip[rows], ..., 1] = -1.0
-    return tracks * sign
+    f = factors[rows]
+    return tracks * f.reshape((len(f),) + (1,) * (tracks.ndim - 2) + (2,)).astype(tracks.dtype)
 
 
 def _hide(past: np.ndarray, hidden: np.ndarray) -> np.ndarray:
@@ -91,16 +107,17 @@ def dropout_off(model):
 
 
 def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden, rng, generator, factual,
-                 flip=None):
+                 factors=None):
     """The contrastive or ranking loss over the ego's embeddings in factual and counterfactual scenes.
     ``factual``: the (past, valid) tensors the factual ``memory`` was encoded from (``memory`` None: the
-    factual scenes are encoded here, without dropout, as with compare_without_dropout); ``flip``: the
-    factual scenes that were mirrored (their counterfactuals are too)."""
+    factual scenes are encoded here, without dropout, as with compare_without_dropout); ``factors``: how
+    the factual scenes were mirrored (scene_transforms; their counterfactuals are too)."""
     rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
     if rows.size == 0:           # no counterfactual: exactly zero, still part of the graph (DDP)
         return sum(p.sum() for p in model.parameters()) * 0.0 if memory is None else memory.sum() * 0.0
     assert scenes.cf is not None and scenes.effects is not None     # training sets carry both (load_scenes)
-    past, valid = to_tensors(_hide(_mirror(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], flip, rows), hidden[rows]))
+    cf_past = _transformed(scenes.cf[idx[rows], agents, :, :OBS_FRAMES], factors, rows)
+    past, valid = to_tensors(_hide(cf_past, hidden[rows]))
     without_dropout = cfg.compare_without_dropout or memory is None         # None: no factual pass yet
     with dropout_off(model) if without_dropout else nullcontext():
         if without_dropout:                                                  # the factual pass again, without it
@@ -159,10 +176,10 @@ class TrainingObjective(torch.nn.Module):
         if cfg.size_buckets:                              # scenes of many sizes: no pass over padding slots
             scenes, idx = scenes.take(idx).trimmed(), np.arange(len(idx))
         hidden = late_starts(scenes.present[idx].shape, cfg.late_start_prob, rng)
-        flip = mirrored(len(idx), cfg.mirror_prob, rng)          # (effects are distances: the same mirrored)
-        seen = _hide(_mirror(scenes.past[idx], flip), hidden)
+        factors = scene_transforms(len(idx), cfg, rng)
+        seen = _hide(_transformed(scenes.past[idx], factors), hidden)
         past, valid = to_tensors(seen)
-        future = torch.from_numpy(_mirror(scenes.future[idx], flip))
+        future = torch.from_numpy(_transformed(scenes.future[idx], factors))
         target = torch.from_numpy(scenes.present[idx] & np.isfinite(scenes.future[idx]).all((-1, -2)))
         prior = None
         if cfg.effect_head_weight > 0 and cfg.model.effect_prior:     # from what the model sees: late starts hidden
@@ -185,7 +202,7 @@ class TrainingObjective(torch.nn.Module):
                 rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
             if rows.size:
                 assert scenes.cf is not None    # a training set carries its counterfactuals (load_scenes)
-                cf = _mirror(scenes.cf[idx[rows], agents].astype(np.float32), flip, rows)    # (M, N, 20, 2)
+                cf = _transformed(scenes.cf[idx[rows], agents].astype(np.float32), factors, rows)    # (M, N, 20, 2)
                 cf_past, cf_valid = to_tensors(_hide(cf[:, :, :OBS_FRAMES], hidden[rows]))
                 cf_target = torch.from_numpy(np.isfinite(cf[:, :, OBS_FRAMES:]).all((-1, -2)))
                 cf_future = torch.from_numpy(cf[:, :, OBS_FRAMES:])
@@ -196,7 +213,7 @@ class TrainingObjective(torch.nn.Module):
                     reg = losses.effect_loss(out["mu"][rows, 0], cf_out["mu"][:, 0], future[rows], cf_future,
                                              cf_target & target[rows])
         elif method in ("contrastive", "ranking"):
-            reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator, (past, valid), flip)
+            reg = _regulariser(model, cfg, scenes, idx, out["memory"], hidden, rng, generator, (past, valid), factors)
         weight = cfg.effect_weight if method == "counterfactual" else cfg.regulariser_weight
         return pred + weight * reg + cfg.effect_head_weight * head, pred, reg, head, stats
 

@@ -139,7 +139,9 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, data):
     ('{"method": "magic"}', "method must be"), ('{"epochs": 0}', "epochs"),
     ('{"mirror_prob": 1.5}', "mirror_prob must be between 0 and 1"),
     ('{"scale_range": 0.5}', "scale_range must be a number from 1"),
-    ('{"scale_range": 1.5, "method": "ranking"}', "scale_range scales tracks, not effect labels")])
+    ('{"scale_range": 1.5, "method": "ranking"}', "scale_range scales tracks, not effect labels"),
+    ('{"scale_range": 1.5, "method": "augment", "sim_data": "sim"}', "scale_range scales tracks"),
+    ('{"scale_range": 1.5, "method": "counterfactual"}', "scale_range scales tracks")])
 def test_bad_config_one_line_error(tmp_path, content, message):
     cfg = tmp_path / "c.yaml"
     if content is not None:
@@ -315,5 +317,9 @@ def test_scale_range_trains_on_the_scaled_scenes(data):
         return float(TrainingObjective(model, TrainConfig(scale_range=scale_range))(
             s, idx, np.random.default_rng(0), torch.Generator().manual_seed(0))[0].detach())
 
-    assert loss(scenes, 1.5) == pytest.approx(loss(scaled, 1.0), rel=1e-5)
+    # (baseline draws nothing after the scale; the factors and products are the same float32 arithmetic)
+    assert loss(scenes, 1.5) == loss(scaled, 1.0)
     assert loss(scenes, 1.5) != pytest.approx(loss(scenes, 1.0), rel=1e-3)
+    # Accepted where nothing reads the scaled scenes' labels: the regulariser's simulated scenes are not scaled.
+    from causal_predict_ros.train.config import from_dict
+    assert from_dict({"scale_range": 1.5, "method": "ranking", "sim_data": "sim"}).scale_range == 1.5

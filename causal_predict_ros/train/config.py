@@ -59,7 +59,8 @@ class TrainConfig:
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
     mirror_prob: float = 0.0              # share of scenes with a prediction loss mirrored (loop.mirrored)
     # Scenes with a prediction loss scaled by a factor drawn from [1/scale_range, scale_range]
-    # (loop.scene_transforms); 1: none. Only where no loss of those scenes reads their effect labels.
+    # (loop.scene_factors); 1: none. Only where nothing reads those scenes' effect labels (no loss, and
+    # no threshold choosing their counterfactuals), since the labels are not scaled with the tracks.
     scale_range: float = 1.0
     # A windows dataset (bag convert, ethucy prepare) trains on one scene per window rather than one per
     # complete agent: the same targets (every agent is one), a fraction of the passes
@@ -130,15 +131,16 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     for name in ("late_start_prob", "mirror_prob"):
         if not isinstance(getattr(cfg, name), (int, float)) or not 0 <= getattr(cfg, name) <= 1:
             raise ConfigError(f"{name} must be between 0 and 1, not {getattr(cfg, name)!r}")
+    # (4: a crowd four times larger walks at 5 m/s; anything beyond is not a pedestrian's scene.)
     if isinstance(cfg.scale_range, bool) or not isinstance(cfg.scale_range, (int, float)) \
             or not 1 <= cfg.scale_range <= 4:
         raise ConfigError(f"scale_range must be a number from 1 (off) to 4, not {cfg.scale_range!r}")
     labels_read = cfg.effect_head_weight > 0 or cfg.method in ("augment", "counterfactual") or \
         (cfg.method in ("contrastive", "ranking") and not cfg.sim_data)
     if cfg.scale_range > 1 and labels_read:
-        raise ConfigError("scale_range scales tracks, not effect labels: it needs a method whose scaled scenes "
-                          "carry only a prediction loss (baseline, vanilla, or contrastive/ranking with sim_data) "
-                          "and no effect head loss")
+        raise ConfigError("scale_range scales tracks, not effect labels: it needs a method that reads no labels "
+                          "of the scaled scenes (baseline, vanilla, or contrastive/ranking with sim_data) and no "
+                          "effect head loss")
     return cfg
 
 

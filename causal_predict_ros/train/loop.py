@@ -56,11 +56,13 @@ def mirrored(n: int, prob: float, rng) -> np.ndarray | None:
     return rng.random(n) < prob if prob > 0 else None
 
 
-def scene_transforms(n: int, cfg, rng) -> np.ndarray | None:
-    """(n, 2) per-scene factors on x and y: -1 on y for a mirrored scene (``mirrored``), and a common
-    scale drawn log-uniformly from [1/scale_range, scale_range] when scale_range > 1 (a scaled scene has
-    its speeds, accelerations and spacings scaled alike: the same crowd faster or slower). None when
-    neither is on, so that such a run draws nothing."""
+def scene_factors(n: int, cfg: TrainConfig, rng) -> np.ndarray | None:
+    """(n, 2) factors on x and y for the n scenes of a batch that carry a prediction loss: -1 on y for
+    a mirrored scene (``mirrored``), then a common scale drawn log-uniformly from [1/scale_range,
+    scale_range] when scale_range > 1 (the crowd drawn s times larger at the same frame rate: speeds,
+    accelerations and spacings all times s). None when neither is on, so that such a run draws nothing.
+    A mirror keeps every effect label (they are distances); a scale would not, which is why the config
+    refuses scale_range where the scaled scenes' labels are read."""
     flip = mirrored(n, cfg.mirror_prob, rng)
     scale = np.exp(rng.uniform(-1.0, 1.0, n) * np.log(cfg.scale_range)) if cfg.scale_range > 1 else None
     if flip is None and scale is None:
@@ -74,7 +76,7 @@ def scene_transforms(n: int, cfg, rng) -> np.ndarray | None:
 
 
 def _transformed(tracks: np.ndarray, factors: np.ndarray | None, rows=slice(None)) -> np.ndarray:
-    """``tracks`` (B, ..., 2), one per batch row ``rows``, times that row's ``factors`` (scene_transforms)."""
+    """``tracks`` (B, ..., 2), one per batch row ``rows``, times that row's ``factors`` (scene_factors)."""
     if factors is None:
         return tracks
     f = factors[rows]
@@ -111,7 +113,7 @@ def _regulariser(model, cfg: TrainConfig, scenes: SceneSet, idx, memory, hidden,
     """The contrastive or ranking loss over the ego's embeddings in factual and counterfactual scenes.
     ``factual``: the (past, valid) tensors the factual ``memory`` was encoded from (``memory`` None: the
     factual scenes are encoded here, without dropout, as with compare_without_dropout); ``factors``: how
-    the factual scenes were mirrored (scene_transforms; their counterfactuals are too)."""
+    the factual scenes were mirrored (scene_factors, never scaled here; their counterfactuals are too)."""
     rows, agents = counterfactual_batch(scenes, idx, cfg.cf_per_scene, rng)
     if rows.size == 0:           # no counterfactual: exactly zero, still part of the graph (DDP)
         return sum(p.sum() for p in model.parameters()) * 0.0 if memory is None else memory.sum() * 0.0
@@ -176,7 +178,7 @@ class TrainingObjective(torch.nn.Module):
         if cfg.size_buckets:                              # scenes of many sizes: no pass over padding slots
             scenes, idx = scenes.take(idx).trimmed(), np.arange(len(idx))
         hidden = late_starts(scenes.present[idx].shape, cfg.late_start_prob, rng)
-        factors = scene_transforms(len(idx), cfg, rng)
+        factors = scene_factors(len(idx), cfg, rng)
         seen = _hide(_transformed(scenes.past[idx], factors), hidden)
         past, valid = to_tensors(seen)
         future = torch.from_numpy(_transformed(scenes.future[idx], factors))

@@ -1,0 +1,74 @@
+"""Probe: walking speeds of the scored ETH-UCY agents per held-out scene against its fold's training
+windows, and a fold model's test ADE by the agents' last observed speed, beside constant velocity's.
+
+    .venv/bin/python docs/notebook/probes/ethucy_speeds.py data/ethucy [--fold eth] [--model ethucy_eth_baseline]
+
+The question it answers: does a held-out scene walk faster than its training scenes, and is that where
+the model loses?
+"""
+import argparse
+import json
+
+import numpy as np
+
+from causal_predict_ros.constants import FRAME_DT, PRED_FRAMES
+from causal_predict_ros.model.predictor import Predictor
+from causal_predict_ros.sim.scene_set import load_scenes
+
+FOLDS = ("eth", "hotel", "univ", "zara1", "zara2")
+SPEED_BINS = ((0.0, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, 10.0))   # m/s, last observed step
+
+
+def complete_agents(path):
+    scenes = load_scenes(path, with_counterfactuals=False, one_per_window=True)
+    ok = np.isfinite(scenes.past).all((-1, -2)) & np.isfinite(scenes.future).all((-1, -2))
+    return scenes, ok
+
+
+def speeds(past):
+    return np.linalg.norm(past[:, -1] - past[:, -2], axis=-1) / FRAME_DT
+
+
+def summary(v):
+    return {"agents": int(len(v)), "median": float(np.median(v)), "p90": float(np.percentile(v, 90)),
+            "share_over_1_5": float((v > 1.5).mean())}
+
+
+ap = argparse.ArgumentParser()
+ap.add_argument("data")
+ap.add_argument("--fold", default="eth")
+ap.add_argument("--model", default=None, help="default: ethucy_<fold>_baseline")
+args = ap.parse_args()
+out: dict = {"test_speeds": {}, "by_speed": []}
+for fold in FOLDS:
+    scenes, ok = complete_agents(f"{args.data}/{fold}/test")
+    out["test_speeds"][fold] = summary(speeds(scenes.past[ok]))
+scenes, ok = complete_agents(f"{args.data}/{args.fold}/train")
+out["train_speeds"] = summary(speeds(scenes.past[ok]))
+scenes, ok = complete_agents(f"{args.data}/{args.fold}/test")
+past, future = scenes.past[ok], scenes.future[ok]
+forecast = Predictor.load(args.model or f"ethucy_{args.fold}_baseline", threads=2).forecast(scenes.past)[ok]
+steps = np.arange(1, PRED_FRAMES + 1)[None, :, None]
+constant = past[:, -1:] + (past[:, -1:] - past[:, -2:-1]) * steps
+ade_model = np.linalg.norm(forecast - future, axis=-1).mean(1)
+ade_cv = np.linalg.norm(constant - future, axis=-1).mean(1)
+travelled = np.linalg.norm(future[:, -1] - past[:, -1], axis=-1)
+forecast_travel = np.linalg.norm(forecast[:, -1] - past[:, -1], axis=-1)
+v = speeds(past)
+for lo, hi in SPEED_BINS:
+    m = (v >= lo) & (v < hi)
+    if m.any():
+        ratio = forecast_travel[m] / np.maximum(travelled[m], 1e-3)
+        out["by_speed"].append({"speed": [lo, hi], "agents": int(m.sum()), "ade_model": float(ade_model[m].mean()),
+                                "ade_constant_velocity": float(ade_cv[m].mean()),
+                                "travel_ratio_median": float(np.median(ratio))})
+for fold, s in out["test_speeds"].items():
+    print(f"{fold} test: median {s['median']:.2f} m/s, p90 {s['p90']:.2f}, over 1.5 m/s {s['share_over_1_5']:.0%}")
+s = out["train_speeds"]
+print(f"{args.fold} fold's training windows: median {s['median']:.2f} m/s, p90 {s['p90']:.2f}, "
+      f"over 1.5 m/s {s['share_over_1_5']:.0%}")
+for row in out["by_speed"]:
+    print(f"speed {row['speed'][0]}-{row['speed'][1]} m/s: {row['agents']} agents, ADE {row['ade_model']:.3f} "
+          f"(constant velocity {row['ade_constant_velocity']:.3f}), "
+          f"forecast/true travel {row['travel_ratio_median']:.2f}")
+print(json.dumps(out))

@@ -299,7 +299,7 @@ def test_scale_range_trains_on_the_scaled_scenes(data):
     from causal_predict_ros.constants import OBS_FRAMES
     from causal_predict_ros.model.autobots import Forecaster, ModelConfig
     from causal_predict_ros.sim.scene_set import load_scenes
-    from causal_predict_ros.train.config import TrainConfig
+    from causal_predict_ros.train.config import TrainConfig, from_dict
     from causal_predict_ros.train.loop import TrainingObjective
     scenes = load_scenes(data / "train")
     idx = np.array([9, 2, 17, 5, 11, 0, 20, 14])
@@ -321,5 +321,4 @@ def test_scale_range_trains_on_the_scaled_scenes(data):
     assert loss(scenes, 1.5) == loss(scaled, 1.0)
     assert loss(scenes, 1.5) != pytest.approx(loss(scenes, 1.0), rel=1e-3)
     # Accepted where nothing reads the scaled scenes' labels: the regulariser's simulated scenes are not scaled.
-    from causal_predict_ros.train.config import from_dict
     assert from_dict({"scale_range": 1.5, "method": "ranking", "sim_data": "sim"}).scale_range == 1.5

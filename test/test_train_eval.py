@@ -250,6 +250,30 @@ def test_others_only_keeps_the_egos_past_and_changes_only_the_others(data):
     assert "others_only" not in evaluate(predictor, bent, others_only=False)
 
 
+def _transform_setup(data):
+    """For the per-scene transform tests: the training set, a batch of it, that batch's random stream
+    past its late-start draws (whether, how late: what every batch draws first), and the loss of one
+    batch of given scenes under a config, with a small model and torch's draws seeded alike."""
+    import torch
+
+    from causal_predict_ros.constants import OBS_FRAMES
+    from causal_predict_ros.model.autobots import Forecaster, ModelConfig
+    from causal_predict_ros.sim.scene_set import load_scenes
+    from causal_predict_ros.train.loop import TrainingObjective
+    scenes = load_scenes(data / "train")
+    idx = np.array([9, 2, 17, 5, 11, 0, 20, 14])
+    rng = np.random.default_rng(0)
+    rng.random((len(idx), scenes.present.shape[1]))
+    rng.integers(1, OBS_FRAMES, size=(len(idx), scenes.present.shape[1]))
+    model = Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16)))
+
+    def loss(s, cfg) -> float:
+        torch.manual_seed(0)
+        return float(TrainingObjective(model, cfg)(s, idx, np.random.default_rng(0),
+                                                   torch.Generator().manual_seed(0))[0].detach())
+    return scenes, idx, rng, loss
+
+
 @pytest.mark.parametrize("method", ["ranking", "augment"])
 def test_mirror_prob_trains_on_the_mirrored_scenes(data, method):
     """mirror_prob 0.5: exactly the loss of the scenes it draws, mirrored (y -> -y, counterfactuals too)
@@ -257,32 +281,18 @@ def test_mirror_prob_trains_on_the_mirrored_scenes(data, method):
     the scenes themselves, which the model does not see as the same."""
     import dataclasses
 
-    import torch
-
-    from causal_predict_ros.constants import OBS_FRAMES
-    from causal_predict_ros.model.autobots import Forecaster, ModelConfig
-    from causal_predict_ros.sim.scene_set import load_scenes
     from causal_predict_ros.train.config import TrainConfig
-    from causal_predict_ros.train.loop import TrainingObjective
-    scenes = load_scenes(data / "train")
-    idx = np.array([9, 2, 17, 5, 11, 0, 20, 14])
-    # The draws of one batch: late starts (whether, how late), then the scenes to mirror.
-    rng = np.random.default_rng(0)
-    rng.random((len(idx), scenes.present.shape[1]))
-    rng.integers(1, OBS_FRAMES, size=(len(idx), scenes.present.shape[1]))
-    drawn = idx[rng.random(len(idx)) < 0.5]
+    scenes, idx, rng, batch_loss = _transform_setup(data)
+    drawn = idx[rng.random(len(idx)) < 0.5]         # after the late starts: the scenes to mirror
     assert 0 < len(drawn) < len(idx)
     sign = np.ones((len(scenes), 1, 1, 2), np.float32)
     sign[drawn, ..., 1] = -1.0
     mirrored = dataclasses.replace(scenes, past=scenes.past * sign, future=scenes.future * sign,
                                    cf=np.asarray(scenes.cf) * sign[:, None])
-    model = Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16)))
 
     def loss(s, prob: float) -> float:
-        cfg = TrainConfig(method=method, cf_per_scene=3, mirror_prob=prob, pair_min_gap=0.0, margin=1.0)
-        torch.manual_seed(0)
-        return float(TrainingObjective(model, cfg)(s, idx, np.random.default_rng(0),
-                                                   torch.Generator().manual_seed(0))[0].detach())
+        return batch_loss(s, TrainConfig(method=method, cf_per_scene=3, mirror_prob=prob, pair_min_gap=0.0,
+                                         margin=1.0))
 
     assert loss(scenes, 0.5) == loss(mirrored, 1e-12)
     assert loss(scenes, 0.5) != loss(scenes, 1e-12)
@@ -294,28 +304,15 @@ def test_scale_range_trains_on_the_scaled_scenes(data):
     themselves."""
     import dataclasses
 
-    import torch
-
-    from causal_predict_ros.constants import OBS_FRAMES
-    from causal_predict_ros.model.autobots import Forecaster, ModelConfig
-    from causal_predict_ros.sim.scene_set import load_scenes
     from causal_predict_ros.train.config import TrainConfig, from_dict
-    from causal_predict_ros.train.loop import TrainingObjective
-    scenes = load_scenes(data / "train")
-    idx = np.array([9, 2, 17, 5, 11, 0, 20, 14])
-    rng = np.random.default_rng(0)
-    rng.random((len(idx), scenes.present.shape[1]))
-    rng.integers(1, OBS_FRAMES, size=(len(idx), scenes.present.shape[1]))
+    scenes, idx, rng, batch_loss = _transform_setup(data)
     factor = np.ones((len(scenes), 1, 1, 1), np.float32)
     factor[idx, 0, 0, 0] = np.exp(rng.uniform(-1.0, 1.0, len(idx)) * np.log(1.5))
     assert factor[idx].min() < 0.9 and factor[idx].max() > 1.1
     scaled = dataclasses.replace(scenes, past=scenes.past * factor, future=scenes.future * factor)
-    model = Forecaster(ModelConfig(d_model=16, heads=2, ff=32, projection=(32, 16)))
 
     def loss(s, scale_range: float) -> float:
-        torch.manual_seed(0)
-        return float(TrainingObjective(model, TrainConfig(scale_range=scale_range))(
-            s, idx, np.random.default_rng(0), torch.Generator().manual_seed(0))[0].detach())
+        return batch_loss(s, TrainConfig(scale_range=scale_range))
 
     # (baseline draws nothing after the scale; the factors and products are the same float32 arithmetic)
     assert loss(scenes, 1.5) == loss(scaled, 1.0)

@@ -57,7 +57,7 @@ class TrainConfig:
     # window then has 8 - lag frames, where the node's had 8: a training scene has no earlier ones.)
     effect_prior_lag: int = 0
     late_start_prob: float = 0.0          # share of neighbours whose track starts late (loop.late_starts)
-    mirror_prob: float = 0.0              # share of scenes with a prediction loss mirrored (loop.mirrored)
+    mirror_prob: float = 0.0              # share of scenes with a prediction loss mirrored (loop.scene_factors)
     # Scenes with a prediction loss scaled by a factor drawn from [1/scale_range, scale_range]
     # (loop.scene_factors); 1: none. Only where nothing reads those scenes' effect labels (no loss, and
     # no threshold choosing their counterfactuals), since the labels are not scaled with the tracks.

@@ -45,33 +45,27 @@ def late_starts(shape, prob: float, rng) -> np.ndarray:
     return late[..., None] & (np.arange(OBS_FRAMES) < first[..., None])
 
 
-def mirrored(n: int, prob: float, rng) -> np.ndarray | None:
-    """(n,) bool: the scenes of a batch to mirror (y -> -y), each with probability ``prob``; None (and no
-    random draw, so that a run without mirroring keeps its random stream) when ``prob`` is 0. The models
-    see each moving agent in its own frame, so turning a scene changes little, but mirroring does. The
-    simulator's rules are symmetric; whether real crowds are (people keep to one side) is what a run
-    with it measures. Mirrored are the scenes that carry a prediction loss (the real batch of sim-to-real,
-    and the simulated one of vanilla and augment), not the simulated scenes of the contrastive and ranking
-    regularisers."""
-    return rng.random(n) < prob if prob > 0 else None
-
-
 def scene_factors(n: int, cfg: TrainConfig, rng) -> np.ndarray | None:
-    """(n, 2) factors on x and y for the n scenes of a batch that carry a prediction loss: -1 on y for
-    a mirrored scene (``mirrored``), then a common scale drawn log-uniformly from [1/scale_range,
-    scale_range] when scale_range > 1 (the crowd drawn s times larger at the same frame rate: speeds,
-    accelerations and spacings all times s). None when neither is on, so that such a run draws nothing.
-    A mirror keeps every effect label (they are distances); a scale would not, which is why the config
-    refuses scale_range where the scaled scenes' labels are read."""
-    flip = mirrored(n, cfg.mirror_prob, rng)
-    scale = np.exp(rng.uniform(-1.0, 1.0, n) * np.log(cfg.scale_range)) if cfg.scale_range > 1 else None
-    if flip is None and scale is None:
+    """(n, 2) factors on x and y for the n scenes of a batch that carry a prediction loss (the real batch
+    of sim-to-real, and the simulated one of vanilla and augment; not the simulated scenes of the
+    contrastive and ranking regularisers); None, with no random draw, when neither option is on, so that
+    such a run keeps its random stream.
+
+    ``mirror_prob``: -1 on y for each scene with that probability. The models see each moving agent in
+    its own frame, so turning a scene changes little, but mirroring does; the simulator's rules are
+    symmetric, whether real crowds are (people keep to one side) is what a run with it measures. A
+    mirror keeps every effect label (they are distances).
+    ``scale_range`` > 1: then both axes times a factor drawn log-uniformly from [1/scale_range,
+    scale_range] (the crowd s times larger at the same frame rate: speeds, accelerations and spacings
+    all times s). The labels would not scale with it, which is why the config refuses it where they are
+    read."""
+    if cfg.mirror_prob == 0 and cfg.scale_range == 1:
         return None
     factors = np.ones((n, 2), np.float32)
-    if flip is not None:
-        factors[flip, 1] = -1.0
-    if scale is not None:
-        factors *= scale[:, None].astype(np.float32)
+    if cfg.mirror_prob > 0:
+        factors[rng.random(n) < cfg.mirror_prob, 1] = -1.0
+    if cfg.scale_range > 1:
+        factors *= np.exp(rng.uniform(-1.0, 1.0, n) * np.log(cfg.scale_range))[:, None].astype(np.float32)
     return factors
 
 

@@ -11,7 +11,8 @@ import json
 
 import numpy as np
 
-from causal_predict_ros.constants import FRAME_DT, PRED_FRAMES
+from causal_predict_ros.constants import FRAME_DT
+from causal_predict_ros.evaluation.metrics import constant_velocity, displacement
 from causal_predict_ros.model.predictor import Predictor
 from causal_predict_ros.sim.scene_set import load_scenes
 
@@ -48,10 +49,8 @@ out["train_speeds"] = summary(speeds(scenes.past[ok]))
 scenes, ok = complete_agents(f"{args.data}/{args.fold}/test")
 past, future = scenes.past[ok], scenes.future[ok]
 forecast = Predictor.load(args.model or f"ethucy_{args.fold}_baseline", threads=2).forecast(scenes.past)[ok]
-steps = np.arange(1, PRED_FRAMES + 1)[None, :, None]
-constant = past[:, -1:] + (past[:, -1:] - past[:, -2:-1]) * steps
-ade_model = np.linalg.norm(forecast - future, axis=-1).mean(1)
-ade_cv = np.linalg.norm(constant - future, axis=-1).mean(1)
+ade_model = displacement(forecast, future)[0]
+ade_cv = displacement(constant_velocity(past[:, -1], past[:, -2]), future)[0]
 travelled = np.linalg.norm(future[:, -1] - past[:, -1], axis=-1)
 forecast_travel = np.linalg.norm(forecast[:, -1] - past[:, -1], axis=-1)
 v = speeds(past)

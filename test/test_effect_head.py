@@ -1,12 +1,14 @@
 """The learned effect head: one pass for every pair, the estimator switch, and training it."""
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 
 from causal_predict_ros import Predictor
-from causal_predict_ros.errors import ConfigError
+from causal_predict_ros.constants import AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL, NON_CAUSAL
+from causal_predict_ros.errors import ConfigError, DatasetError
 from causal_predict_ros.model import checkpoint
 from causal_predict_ros.model.autobots import Forecaster, ModelConfig
 from causal_predict_ros.model.removal import removal_effects
@@ -16,6 +18,8 @@ from causal_predict_ros.sim.engine import NEVER, Crowd, rollout
 from causal_predict_ros.sim.params import SimParams
 from causal_predict_ros.sim.visibility import seen
 from causal_predict_ros.train import config as train_config
+from causal_predict_ros.train import losses
+from causal_predict_ros.train.loop import head_pair_weights
 from helpers import run_cli_here
 
 TINY = {"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16], "social_radius": [3.0, 1.5],
@@ -184,6 +188,42 @@ def test_head_training_needs_a_head_and_present_labels(tmp_path, data):
         train_config.from_dict({"effect_head_weight": 1.0})
     r = _train(tmp_path, data, "start", train_data=str(data / "start"), effect_head_weight=1.0)
     assert r.returncode == 2 and "present-removal labels" in r.stderr
+
+
+def test_the_head_loss_weighs_causal_pairs_by_their_category():
+    true = np.array([[[np.nan, 0.01, 0.05], [0.3, np.nan, 0.2], [0.0, 0.5, np.nan]]], np.float32)
+    category = np.array([[[NON_CAUSAL, NON_CAUSAL, AMBIGUOUS], [DIRECT_CAUSAL, NON_CAUSAL, INDIRECT_CAUSAL],
+                          [NON_CAUSAL, DIRECT_CAUSAL, NON_CAUSAL]]], np.uint8)
+    estimated = torch.zeros(1, 3, 3)
+    cfg = train_config.from_dict({"effect_head_ambiguous_weight": 0.5, "effect_head_direct_weight": 2.0,
+                                  "effect_head_indirect_weight": 5.0})
+    weight = head_pair_weights(true, category, cfg)
+    expect = np.array([[[0, 1, 0.5], [2, 0, 5], [1, 2, 0]]], np.float32)
+    np.testing.assert_array_equal(weight.numpy(), expect)
+    errors = np.nan_to_num(true)
+    got = losses.effect_head_loss(estimated, torch.from_numpy(true), weight).item()
+    assert got == pytest.approx((errors * expect).sum() / expect.sum())
+    # The default weights leave the plain mean over the labelled pairs.
+    plain = head_pair_weights(true, category, train_config.from_dict({}))
+    got = losses.effect_head_loss(estimated, torch.from_numpy(true), plain).item()
+    assert got == pytest.approx(np.nanmean(true))
+    with pytest.raises(ConfigError, match="effect_head_indirect_weight"):
+        train_config.from_dict({"effect_head_indirect_weight": -1})
+
+
+def test_category_weights_need_a_dataset_with_categories(tmp_path, data, monkeypatch):
+    import causal_predict_ros.train.loop as loop
+    real = loop.load_scenes
+
+    def without_categories(path, *args, **kwargs):
+        return replace(real(path, *args, **kwargs), category=None)
+    monkeypatch.setattr(loop, "load_scenes", without_categories)
+    cfg = train_config.from_dict({"train_data": str(data / "train"), "val_data": str(data / "val"),
+                                  "effect_head_weight": 1.0, "effect_head_indirect_weight": 3.0,
+                                  "model": {**TINY, "effect_head": 32}})
+    with pytest.raises(DatasetError, match="categories"):
+        loop.run(cfg, tmp_path / "out", progress=False)
+    assert not (tmp_path / "out" / "last.pt").exists()
 
 
 def test_the_rollout_prior_sees_a_head_on_encounter_and_not_walkers_apart():

@@ -52,6 +52,12 @@ class TrainConfig:
     # present-removal effect; needs a model with an effect head (model: effect_head: WIDTH) and labels
     effect_head_weight: float = 0.0
     effect_head_log_weight: float = 0.0   # the head loss's log-space term (losses.effect_head_loss)
+    # The head loss's weights on the pairs of each label category against the non-causal pairs' 1: the
+    # category ACEs are means over pairs chosen by their true effect, and a loss dominated by the
+    # many non-causal pairs shrinks what it cannot tell apart from them (loop.head_pair_weights)
+    effect_head_ambiguous_weight: float = 1.0
+    effect_head_direct_weight: float = 1.0
+    effect_head_indirect_weight: float = 1.0
     # The head's rollout prior from the tracks up to this many frames (drawn per batch, 0 included)
     # before the present, as the predictor node hands it a prior computed beside the forecasts. (The
     # window then has 8 - lag frames, where the node's had 8: a training scene has no earlier ones.)
@@ -113,7 +119,8 @@ def _check(cfg: TrainConfig) -> TrainConfig:
                  "one_scene_per_window", "size_buckets"):
         if not isinstance(getattr(cfg, name), bool):
             raise ConfigError(f"{name} must be true or false, not {getattr(cfg, name)!r}")
-    for name in ("effect_weight", "effect_head_weight", "effect_head_log_weight"):
+    for name in ("effect_weight", "effect_head_weight", "effect_head_log_weight", "effect_head_ambiguous_weight",
+                 "effect_head_direct_weight", "effect_head_indirect_weight"):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) < 0:
             raise ConfigError(f"{name} must be a number of at least 0, not {getattr(cfg, name)!r}")
     if cfg.effect_head_weight > 0 and not cfg.model.effect_head:

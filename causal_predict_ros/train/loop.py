@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from .. import distributed
-from ..constants import EGO, NON_CAUSAL_MAX, OBS_FRAMES
+from ..constants import AMBIGUOUS, DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, NON_CAUSAL_MAX, OBS_FRAMES
 from ..errors import ConfigError, DatasetError, ModelLoadError
 from ..evaluation.metrics import all_agent_scores, evaluate
 from ..files import write_json
@@ -75,6 +75,17 @@ def _transformed(tracks: np.ndarray, factors: np.ndarray | None, rows=slice(None
         return tracks
     f = factors[rows]
     return tracks * f.reshape((len(f),) + (1,) * (tracks.ndim - 2) + (2,)).astype(tracks.dtype)
+
+
+def head_pair_weights(true: np.ndarray, category: np.ndarray | None, cfg: TrainConfig) -> torch.Tensor:
+    """(B, N, N) weights of the effect head's loss: 0 where unlabelled, the config's weight of the pair's
+    category where it has one, 1 on non-causal pairs."""
+    weight = np.isfinite(true).astype(np.float32)
+    if category is not None:
+        weight[category == AMBIGUOUS] *= cfg.effect_head_ambiguous_weight
+        weight[category == DIRECT_CAUSAL] *= cfg.effect_head_direct_weight
+        weight[category == INDIRECT_CAUSAL] *= cfg.effect_head_indirect_weight
+    return torch.from_numpy(weight)
 
 
 def _hide(past: np.ndarray, hidden: np.ndarray) -> np.ndarray:
@@ -187,8 +198,9 @@ class TrainingObjective(torch.nn.Module):
         reg = head = pred * 0.0
         if cfg.effect_head_weight > 0:
             assert scenes.effects is not None       # run() refuses a training set without labels
-            true = torch.from_numpy(scenes.effects[idx].astype(np.float32))
-            head = losses.effect_head_loss(out["effects"], true, torch.isfinite(true), cfg.effect_head_log_weight)
+            true = scenes.effects[idx].astype(np.float32)
+            weight = head_pair_weights(true, None if scenes.category is None else scenes.category[idx], cfg)
+            head = losses.effect_head_loss(out["effects"], torch.from_numpy(true), weight, cfg.effect_head_log_weight)
         if method in ("augment", "counterfactual"):
             # augment: one scene without a non-causal neighbour; counterfactual: cf_per_scene scenes
             # without any neighbour, causal ones included, so the forecasts learn each removal's effect.
@@ -266,6 +278,11 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         raise DatasetError(f"{cfg.train_data}: effect_head_weight needs present-removal labels "
                            f"(sim generate --removal present, or a bag recorded with ground truth), "
                            f"not {train.removal or 'none'}")
+    if cfg.effect_head_weight > 0 and train.category is None and \
+            (cfg.effect_head_ambiguous_weight, cfg.effect_head_direct_weight, cfg.effect_head_indirect_weight) \
+            != (1, 1, 1):
+        raise DatasetError(f"{cfg.train_data}: the effect head's category weights need the labels' categories, "
+                           f"which this dataset lacks")
     model = Forecaster(cfg.model)
     if cfg.init:
         init_model, _ = checkpoint.load(Path(cfg.init))

@@ -40,15 +40,15 @@ def effect_loss(factual_mu, cf_mu, future, cf_future, mask):
     return ((moved - true).abs() * w).sum() / w.sum().clamp(min=1.0)
 
 
-def effect_head_loss(estimated, true, mask, log_weight: float = 0.0):
-    """The effect head against the labels: L1 (ACE itself) over the labelled pairs (mask), plus, with
-    ``log_weight``, L1 between log(effect + 2 cm): the small effects' order, which L1 alone leaves flat."""
-    w = mask.float()
+def effect_head_loss(estimated, true, weight, log_weight: float = 0.0):
+    """The effect head against the labels: L1 (ACE itself) over the labelled pairs, each weighted by
+    ``weight`` (0 where unlabelled), plus, with ``log_weight``, L1 between log(effect + 2 cm): the small
+    effects' order, which L1 alone leaves flat."""
     true = torch.nan_to_num(true)
     err = (estimated - true).abs()
     if log_weight:
         err = err + log_weight * (torch.log(estimated + NON_CAUSAL_MAX) - torch.log(true + NON_CAUSAL_MAX)).abs()
-    return (err * w).sum() / w.sum().clamp(min=1.0)
+    return (err * weight).sum() / weight.sum().clamp(min=1.0)
 
 
 def cosine_distance(anchor: torch.Tensor, other: torch.Tensor) -> torch.Tensor:

@@ -2,7 +2,9 @@
 # head's loss against every labelled pair's present-removal effect (losses.effect_head_loss), the head
 # reading two rollout guesses of the crowd model (sim/prior.py). Starts from models/synthetic_ranking_present.pt
 # with a fresh head. models/synthetic_effect_head.pt is this for 3 epochs (run F of
-# docs/notebook/2026-12-15-effect-head.md), then one more epoch at lr 5e-5 from F's last.pt (run G).
+# docs/notebook/2026-12-15-effect-head.md), then one more epoch at lr 5e-5 from F's last.pt (run G),
+# then one more at lr 5e-5 from G with effect_head_indirect_weight 4 (run H,
+# docs/notebook/2026-12-20-category-weights.md; the command in models/synthetic_effect_head.md).
 # Run with NUMBA_NUM_THREADS=1 beside another training: the prior's rollout is compiled numba code.
 method: baseline
 train_data: data/open_area_train_present

@@ -196,7 +196,8 @@ def test_the_head_loss_weighs_causal_pairs_by_their_category():
                           [NON_CAUSAL, DIRECT_CAUSAL, NON_CAUSAL]]], np.uint8)
     estimated = torch.zeros(1, 3, 3)
     cfg = train_config.from_dict({"effect_head_ambiguous_weight": 0.5, "effect_head_direct_weight": 2.0,
-                                  "effect_head_indirect_weight": 5.0})
+                                  "effect_head_indirect_weight": 5.0, "effect_head_weight": 1.0,
+                                  "model": {**TINY, "effect_head": 32}})
     weight = head_pair_weights(true, category, cfg)
     expect = np.array([[[0, 1, 0.5], [2, 0, 5], [1, 2, 0]]], np.float32)
     np.testing.assert_array_equal(weight.numpy(), expect)
@@ -209,21 +210,33 @@ def test_the_head_loss_weighs_causal_pairs_by_their_category():
     assert got == pytest.approx(np.nanmean(true))
     with pytest.raises(ConfigError, match="effect_head_indirect_weight"):
         train_config.from_dict({"effect_head_indirect_weight": -1})
+    # Without the head's loss there is nothing to weigh.
+    with pytest.raises(ConfigError, match="set effect_head_weight"):
+        train_config.from_dict({"effect_head_direct_weight": 2.0})
 
 
-def test_category_weights_need_a_dataset_with_categories(tmp_path, data, monkeypatch):
+def test_training_weighs_the_head_loss_by_the_batchs_categories(tmp_path, data, monkeypatch):
     import causal_predict_ros.train.loop as loop
+    seen = []
+
+    def recorded(true, category, cfg):
+        seen.append(category)
+        return head_pair_weights(true, category, cfg)
+    monkeypatch.setattr(loop, "head_pair_weights", recorded)
+    settings = {"train_data": str(data / "train"), "val_data": str(data / "val"), "epochs": 1, "batch_size": 8,
+                "effect_head_weight": 1.0, "model": {**TINY, "effect_head": 32}}
+    loop.run(train_config.from_dict({**settings, "effect_head_indirect_weight": 3.0}), tmp_path / "a", progress=False)
+    assert seen and all(c is not None and c.dtype == np.uint8 and c.shape[0] == 8 for c in seen)
+    # A dataset without categories is refused with weights.
     real = loop.load_scenes
 
     def without_categories(path, *args, **kwargs):
         return replace(real(path, *args, **kwargs), category=None)
     monkeypatch.setattr(loop, "load_scenes", without_categories)
-    cfg = train_config.from_dict({"train_data": str(data / "train"), "val_data": str(data / "val"),
-                                  "effect_head_weight": 1.0, "effect_head_indirect_weight": 3.0,
-                                  "model": {**TINY, "effect_head": 32}})
     with pytest.raises(DatasetError, match="categories"):
-        loop.run(cfg, tmp_path / "out", progress=False)
-    assert not (tmp_path / "out" / "last.pt").exists()
+        loop.run(train_config.from_dict({**settings, "effect_head_indirect_weight": 3.0}), tmp_path / "b",
+                 progress=False)
+    assert not (tmp_path / "b" / "last.pt").exists()
 
 
 def test_the_rollout_prior_sees_a_head_on_encounter_and_not_walkers_apart():

@@ -123,6 +123,10 @@ def _check(cfg: TrainConfig) -> TrainConfig:
                  "effect_head_direct_weight", "effect_head_indirect_weight"):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) < 0:
             raise ConfigError(f"{name} must be a number of at least 0, not {getattr(cfg, name)!r}")
+    weighted = [name for name in ("effect_head_ambiguous_weight", "effect_head_direct_weight",
+                                  "effect_head_indirect_weight") if getattr(cfg, name) != 1]
+    if weighted and not cfg.effect_head_weight > 0:
+        raise ConfigError(f"{', '.join(weighted)} weigh the effect head's loss: set effect_head_weight too")
     if cfg.effect_head_weight > 0 and not cfg.model.effect_head:
         raise ConfigError("effect_head_weight needs a model with an effect head (model: effect_head: WIDTH)")
     lag = cfg.effect_prior_lag

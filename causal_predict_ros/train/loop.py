@@ -199,8 +199,9 @@ class TrainingObjective(torch.nn.Module):
         if cfg.effect_head_weight > 0:
             assert scenes.effects is not None       # run() refuses a training set without labels
             true = scenes.effects[idx].astype(np.float32)
-            weight = head_pair_weights(true, None if scenes.category is None else scenes.category[idx], cfg)
-            head = losses.effect_head_loss(out["effects"], torch.from_numpy(true), weight, cfg.effect_head_log_weight)
+            pair_weight = head_pair_weights(true, None if scenes.category is None else scenes.category[idx], cfg)
+            head = losses.effect_head_loss(out["effects"], torch.from_numpy(true), pair_weight,
+                                           cfg.effect_head_log_weight)
         if method in ("augment", "counterfactual"):
             # augment: one scene without a non-causal neighbour; counterfactual: cf_per_scene scenes
             # without any neighbour, causal ones included, so the forecasts learn each removal's effect.

@@ -20,7 +20,8 @@ from causal_predict_ros.sim.scene_set import load_scenes
 def main(data: str, models: list[str]) -> None:
     scenes = load_scenes(Path(data))
     assert scenes.effects is not None
-    print(f"{data}: {len(scenes)} scenes, true links per scene {np.mean((scenes.effects >= CAUSAL_MIN).sum((1, 2))):.1f}")
+    true = np.mean((scenes.effects >= CAUSAL_MIN).sum((1, 2)))
+    print(f"{data}: {len(scenes)} scenes, true links per scene {true:.1f}")
     for name in models:
         predictor = Predictor.load(name, threads=1)
         counts = [int((np.nan_to_num(predictor.predict(past).effects) >= CAUSAL_MIN).sum()) for past in scenes.past]

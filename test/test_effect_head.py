@@ -18,7 +18,7 @@ from causal_predict_ros.sim.engine import NEVER, Crowd, rollout
 from causal_predict_ros.sim.params import SimParams
 from causal_predict_ros.sim.visibility import seen
 from causal_predict_ros.train import config as train_config
-from causal_predict_ros.train import losses
+from causal_predict_ros.train import loop, losses
 from causal_predict_ros.train.loop import head_pair_weights
 from helpers import run_cli_here
 
@@ -164,7 +164,6 @@ def test_a_head_with_a_coarse_prior_starts_from_a_model_without_one(tmp_path, da
 
 
 def test_a_head_can_train_on_a_prior_some_frames_old(tmp_path, data, monkeypatch):
-    from causal_predict_ros.train import loop
     seen = []
 
     def recording(history, *args):
@@ -216,7 +215,6 @@ def test_the_head_loss_weighs_causal_pairs_by_their_category():
 
 
 def test_training_weighs_the_head_loss_by_the_batchs_categories(tmp_path, data, monkeypatch):
-    import causal_predict_ros.train.loop as loop
     seen = []
 
     def recorded(true, category, cfg):

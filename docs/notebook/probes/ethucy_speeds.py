@@ -4,7 +4,9 @@ windows, and a fold model's test ADE by the agents' last observed speed, beside 
     .venv/bin/python docs/notebook/probes/ethucy_speeds.py data/ethucy [--fold eth] [--model ethucy_eth_baseline]
 
 The question it answers: does a held-out scene walk faster than its training scenes, and is that where
-the model loses?
+the model loses? Per speed bin also: how far the forecast's heading at the last predicted step is off the
+true one (median degrees, the model's and constant velocity's), and the model's ADE with each forecast
+stretched along itself to the distance the agent really travelled (what is left once its speed is right).
 """
 import argparse
 import json
@@ -30,6 +32,12 @@ def speeds(past):
     return np.linalg.norm(past[:, -1] - past[:, -2], axis=-1) / FRAME_DT
 
 
+def heading_error(a, b):
+    """Degrees between displacement vectors a and b (..., 2)."""
+    cos = (a * b).sum(-1) / np.maximum(np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1), 1e-9)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
 def summary(v):
     return {"agents": int(len(v)), "median": float(np.median(v)), "p90": float(np.percentile(v, 90)),
             "share_over_1_5": float((v > 1.5).mean())}
@@ -53,6 +61,11 @@ ade_model = displacement(forecast, future)[0]
 ade_cv = displacement(constant_velocity(past[:, -1], past[:, -2]), future)[0]
 travelled = np.linalg.norm(future[:, -1] - past[:, -1], axis=-1)
 forecast_travel = np.linalg.norm(forecast[:, -1] - past[:, -1], axis=-1)
+cv = constant_velocity(past[:, -1], past[:, -2])
+heading_model = heading_error(forecast[:, -1] - past[:, -1], future[:, -1] - past[:, -1])
+heading_cv = heading_error(cv[:, -1] - past[:, -1], future[:, -1] - past[:, -1])
+stretch = (travelled / np.maximum(forecast_travel, 1e-3))[:, None, None]
+ade_stretched = displacement(past[:, -1:] + (forecast - past[:, -1:]) * stretch, future)[0]
 v = speeds(past)
 for lo, hi in SPEED_BINS:
     m = (v >= lo) & (v < hi)
@@ -60,7 +73,10 @@ for lo, hi in SPEED_BINS:
         ratio = forecast_travel[m] / np.maximum(travelled[m], 1e-3)
         out["by_speed"].append({"speed": [lo, hi], "agents": int(m.sum()), "ade_model": float(ade_model[m].mean()),
                                 "ade_constant_velocity": float(ade_cv[m].mean()),
-                                "travel_ratio_median": float(np.median(ratio))})
+                                "travel_ratio_median": float(np.median(ratio)),
+                                "heading_error_model_deg": float(np.median(heading_model[m])),
+                                "heading_error_constant_velocity_deg": float(np.median(heading_cv[m])),
+                                "ade_model_stretched_to_true_travel": float(ade_stretched[m].mean())})
 for fold, s in out["test_speeds"].items():
     print(f"{fold} test: median {s['median']:.2f} m/s, p90 {s['p90']:.2f}, over 1.5 m/s {s['share_over_1_5']:.0%}")
 s = out["train_speeds"]
@@ -69,5 +85,8 @@ print(f"{args.fold} fold's training windows: median {s['median']:.2f} m/s, p90 {
 for row in out["by_speed"]:
     print(f"speed {row['speed'][0]}-{row['speed'][1]} m/s: {row['agents']} agents, ADE {row['ade_model']:.3f} "
           f"(constant velocity {row['ade_constant_velocity']:.3f}), "
-          f"forecast/true travel {row['travel_ratio_median']:.2f}")
+          f"forecast/true travel {row['travel_ratio_median']:.2f}, "
+          f"heading off by {row['heading_error_model_deg']:.1f} deg "
+          f"(constant velocity {row['heading_error_constant_velocity_deg']:.1f}), ADE stretched to the true travel "
+          f"{row['ade_model_stretched_to_true_travel']:.3f}")
 print(json.dumps(out))

@@ -5,7 +5,7 @@ import json
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
-from ..constants import OBS_FRAMES
+from ..constants import AMBIGUOUS, DIRECT_CAUSAL, INDIRECT_CAUSAL, OBS_FRAMES
 from ..errors import ConfigError
 from ..model.autobots import ModelConfig
 
@@ -14,6 +14,10 @@ METHODS = ("baseline", "vanilla", "augment", "contrastive", "ranking", "counterf
 # batch: vanilla its prediction loss, augment that and its scenes without a non-causal neighbour,
 # contrastive and ranking only their regulariser; baseline nothing (it reads no simulated data).
 SIM_TO_REAL = ("baseline", "vanilla", "augment", "contrastive", "ranking")
+# The settings that weigh the effect head's loss on the pairs of a label category (loop.head_pair_weights);
+# non-causal pairs weigh 1.
+HEAD_CATEGORY_WEIGHTS = {AMBIGUOUS: "effect_head_ambiguous_weight", DIRECT_CAUSAL: "effect_head_direct_weight",
+                         INDIRECT_CAUSAL: "effect_head_indirect_weight"}
 
 
 @dataclass
@@ -89,6 +93,11 @@ class TrainConfig:
         return d
 
 
+def category_weighted(cfg: TrainConfig) -> list[str]:
+    """The category weights of the effect head's loss that this config sets away from 1."""
+    return [name for name in HEAD_CATEGORY_WEIGHTS.values() if getattr(cfg, name) != 1]
+
+
 def _check(cfg: TrainConfig) -> TrainConfig:
     if cfg.method not in METHODS:
         raise ConfigError(f"method must be one of {', '.join(METHODS)}, not {cfg.method!r}")
@@ -119,12 +128,10 @@ def _check(cfg: TrainConfig) -> TrainConfig:
                  "one_scene_per_window", "size_buckets"):
         if not isinstance(getattr(cfg, name), bool):
             raise ConfigError(f"{name} must be true or false, not {getattr(cfg, name)!r}")
-    for name in ("effect_weight", "effect_head_weight", "effect_head_log_weight", "effect_head_ambiguous_weight",
-                 "effect_head_direct_weight", "effect_head_indirect_weight"):
+    for name in ("effect_weight", "effect_head_weight", "effect_head_log_weight", *HEAD_CATEGORY_WEIGHTS.values()):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) < 0:
             raise ConfigError(f"{name} must be a number of at least 0, not {getattr(cfg, name)!r}")
-    weighted = [name for name in ("effect_head_ambiguous_weight", "effect_head_direct_weight",
-                                  "effect_head_indirect_weight") if getattr(cfg, name) != 1]
+    weighted = category_weighted(cfg)
     if weighted and not cfg.effect_head_weight > 0:
         raise ConfigError(f"{', '.join(weighted)} weigh the effect head's loss: set effect_head_weight too")
     if cfg.effect_head_weight > 0 and not cfg.model.effect_head:

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from .. import distributed
-from ..constants import AMBIGUOUS, DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, NON_CAUSAL_MAX, OBS_FRAMES
+from ..constants import EGO, NON_CAUSAL_MAX, OBS_FRAMES
 from ..errors import ConfigError, DatasetError, ModelLoadError
 from ..evaluation.metrics import all_agent_scores, evaluate
 from ..files import write_json
@@ -27,7 +27,7 @@ from ..model.predictor import Predictor
 from ..sim.prior import prior_effects
 from ..sim.scene_set import PresentRemoval, SceneSet, load_scenes
 from . import losses
-from .config import TrainConfig
+from .config import HEAD_CATEGORY_WEIGHTS, TrainConfig, category_weighted
 from .data import batches, counterfactual_batch, pack_counterfactuals, to_tensors
 
 METRIC_FIELDS = ["epoch", "loss", "pred_loss", "reg_loss", "head_loss", "train_ade", "val_ade", "val_fde", "val_ace",
@@ -82,9 +82,8 @@ def head_pair_weights(true: np.ndarray, category: np.ndarray | None, cfg: TrainC
     category where it has one, 1 on non-causal pairs."""
     weight = np.isfinite(true).astype(np.float32)
     if category is not None:
-        weight[category == AMBIGUOUS] *= cfg.effect_head_ambiguous_weight
-        weight[category == DIRECT_CAUSAL] *= cfg.effect_head_direct_weight
-        weight[category == INDIRECT_CAUSAL] *= cfg.effect_head_indirect_weight
+        for code, name in HEAD_CATEGORY_WEIGHTS.items():
+            weight[category == code] *= getattr(cfg, name)
     return torch.from_numpy(weight)
 
 
@@ -279,10 +278,8 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         raise DatasetError(f"{cfg.train_data}: effect_head_weight needs present-removal labels "
                            f"(sim generate --removal present, or a bag recorded with ground truth), "
                            f"not {train.removal or 'none'}")
-    if cfg.effect_head_weight > 0 and train.category is None and \
-            (cfg.effect_head_ambiguous_weight, cfg.effect_head_direct_weight, cfg.effect_head_indirect_weight) \
-            != (1, 1, 1):
-        raise DatasetError(f"{cfg.train_data}: the effect head's category weights need the labels' categories, "
+    if train.category is None and category_weighted(cfg):
+        raise DatasetError(f"{cfg.train_data}: {', '.join(category_weighted(cfg))} need the labels' categories, "
                            f"which this dataset lacks")
     model = Forecaster(cfg.model)
     if cfg.init:

@@ -310,11 +310,15 @@ def test_a_head_with_the_prior_needs_it_and_the_predictor_supplies_it():
     np.testing.assert_allclose(Predictor(model).effect_rows(h[None], 2)[0], out.effects[2], atol=1e-6)
 
 
+def _converging(n=6):
+    angle = np.linspace(0, 2 * np.pi, n, endpoint=False) + 0.1
+    inward = -np.c_[np.cos(angle), np.sin(angle)]                 # n walkers heading for one point
+    return (-4 * inward[:, None] + inward[:, None] * 0.4 * np.arange(8)[None, :, None])[None]
+
+
 def test_the_prior_runs_at_the_models_orca_steps_and_can_roll_out_one_guess_for_two():
     from causal_predict_ros.sim.prior import prior_effects
-    angle = np.linspace(0, 2 * np.pi, 6, endpoint=False) + 0.1
-    inward = -np.c_[np.cos(angle), np.sin(angle)]                 # six walkers heading for one point
-    h = (-4 * inward[:, None] + inward[:, None] * 0.4 * np.arange(8)[None, :, None])[None]
+    h = _converging()
     fine, coarse = prior_effects(h, 2), prior_effects(h, 2, steps_per_frame=3)
     assert not np.allclose(fine, coarse) and np.corrcoef(fine.ravel(), coarse.ravel())[0, 1] > 0.8
     one = prior_effects(h, 2, steps_per_frame=3, rollouts=1)
@@ -332,6 +336,53 @@ def test_the_prior_runs_at_the_models_orca_steps_and_can_roll_out_one_guess_for_
     got = Predictor(model).predict(h[0]).effects
     off = ~np.eye(6, dtype=bool)
     np.testing.assert_allclose(got[off], expect[off], atol=1e-6)
+
+
+def test_the_third_guess_averages_rollouts_with_the_first_guesses_goal_turned_either_way(monkeypatch):
+    from causal_predict_ros.sim import prior
+    h = _converging()
+    three, two = prior.prior_effects(h, 3, steps_per_frame=3), prior.prior_effects(h, 2, steps_per_frame=3)
+    np.testing.assert_array_equal(three[..., :2], two)            # the first two guesses are unchanged
+    assert not np.allclose(three[..., 2], three[..., 0])
+    monkeypatch.setattr(prior, "TURN_DEG", 0.0)                   # unturned: the mean of two first guesses
+    np.testing.assert_allclose(prior.prior_effects(h, 3, steps_per_frame=3)[..., 2], two[..., 0], atol=1e-6)
+    for bad in (0, 4):
+        with pytest.raises(ValueError, match="guesses must be 1 to 3"):
+            prior.prior_effects(h, bad)
+
+
+def test_a_head_grown_to_read_another_guess_starts_as_it_was_and_trains_on(tmp_path, data):
+    from causal_predict_ros.model.effect_head import grow_prior
+    two = {**TINY, "effect_head": 32, "effect_prior": 2, "effect_prior_steps": 3}
+    torch.manual_seed(0)
+    small = Forecaster(ModelConfig.from_dict(two)).eval()
+    grown = Forecaster(ModelConfig.from_dict({**two, "effect_prior": 3})).eval()
+    head = {k[len("effect_head."):]: v for k, v in small.state_dict().items() if k.startswith("effect_head.")}
+    grown.load_state_dict({**small.state_dict(),
+                           **{f"effect_head.{k}": v for k, v in grow_prior(head, 16, 8, 2, 3).items()}})
+    h = _converging()
+    hist, valid, _ = Predictor._tensors(h)
+    prior = torch.rand(1, 6, 6, 3)
+    with torch.inference_mode():
+        before = small(hist, valid, with_effects=True, prior=prior[..., :2])["effects"]
+        after = grown(hist, valid, with_effects=True, prior=prior)["effects"]
+    torch.testing.assert_close(after, before)
+    with pytest.raises(ValueError, match="cannot grow"):
+        grow_prior(head, 16, 8, 2, 1)
+    plain = tmp_path / "two.pt"
+    checkpoint.save(plain, small)
+    r = _train(tmp_path, data, "grown", init=str(plain), effect_head_weight=100.0,
+               model={**two, "effect_prior": 3})
+    assert r.returncode == 0, r.stderr[-2000:]
+    trained = checkpoint.load(tmp_path / "grown" / "last.pt")[0]
+    assert trained.cfg.effect_prior == 3
+    # The new guess's weights (the log and value columns of the first layer) have left zero.
+    w = trained.effect_head.net[0].weight
+    base = w.shape[1] - 6
+    assert w[:, base + 2].abs().sum() > 0 and w[:, base + 5].abs().sum() > 0
+    r = _train(tmp_path, data, "shrunk", init=str(tmp_path / "grown" / "last.pt"), effect_head_weight=100.0,
+               model=two)
+    assert r.returncode == 2 and "different model config" in r.stderr
 
 
 @pytest.mark.parametrize("steps", [0, 41, 2.5, True])

@@ -38,6 +38,21 @@ def closest_approach(offset: torch.Tensor, dvel: torch.Tensor) -> torch.Tensor:
 CONTEXT = 32     # channels of the indirect-path update
 
 
+def grow_prior(state: dict, d_model: int, steps: int, guesses: int, more: int) -> dict:
+    """A head's state_dict (keys as in EffectHead, no prefix) that read ``guesses`` rollout guesses, made to
+    read ``more``: the new guesses' input weights are zero, so the grown head starts as the one it grew
+    from (its first layer reads [state_i, state_j, pair features, log(prior + 0.02), prior])."""
+    if not 1 <= guesses <= more:
+        raise ValueError(f"a head reading {guesses} prior guesses cannot grow to read {more}")
+    w = state["net.0.weight"]
+    base = 2 * d_model + steps * 8 + 7 + 2
+    if w.shape[1] != base + 2 * guesses:
+        raise ValueError(f"the head's first layer has {w.shape[1]} inputs, not {base + 2 * guesses}")
+    pad = w.new_zeros(w.shape[0], more - guesses)
+    logs, values = w[:, base:base + guesses], w[:, base + guesses:]
+    return {**state, "net.0.weight": torch.cat([w[:, :base], logs, pad, values, pad], 1)}
+
+
 class EffectHead(nn.Module):
     """Pair features -> a hidden state per pair, one update over indirect paths, -> the effect.
 

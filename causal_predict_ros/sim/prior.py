@@ -13,6 +13,10 @@ against 0.904 at the simulator's 20 on a present test set, docs/notebook/2026-12
 model sets its own resolution (ModelConfig.effect_prior_steps); the head trained at 10 reads a prior at
 5 as well (docs/notebook/2026-12-20-effect-coverage.md). ``rollouts`` 1 for two guesses copies the first
 into the second (half the cost; measured there too, and not taken).
+
+A third guess is the mean of two rollouts with the first guess's goal turned TURN_DEG either way: the
+goal is not observed, and an effect averaged over nearby goals is less a hostage of one chaotic
+rollout (with the first guess, docs/notebook/2026-12-21-prior-ensemble.md).
 """
 from __future__ import annotations
 
@@ -26,6 +30,8 @@ from .visibility import memory_frames, seen
 
 GOAL_AHEAD = 10.0        # m
 STEPS_PER_FRAME = 10     # ORCA steps per 0.4 s frame by default (the simulator takes 20)
+TURN_DEG = 10.0          # the third guess's goals: the first's, turned this far either way
+GUESSES = 3              # the most guesses a prior gives
 
 
 def params(steps_per_frame: int = STEPS_PER_FRAME, max_neighbors: int = SimParams.max_neighbors) -> SimParams:
@@ -53,14 +59,22 @@ def _ahead(pos: np.ndarray, direction: np.ndarray) -> np.ndarray:
     return pos + np.where(length > 1e-3, direction / np.maximum(length, 1e-9) * GOAL_AHEAD, 0.0)
 
 
+def _turned(direction: np.ndarray, degrees: float) -> np.ndarray:
+    c, s = np.cos(np.deg2rad(degrees)), np.sin(np.deg2rad(degrees))
+    return direction @ np.array([[c, s], [-s, c]])        # a row vector turned anticlockwise
+
+
 def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = STEPS_PER_FRAME,
                   max_neighbors: int = SimParams.max_neighbors, rollouts: int | None = None) -> np.ndarray:
     """(B, N, N, guesses) float32 [b, i, j, g]: the rollout's effect of removing j on i, for histories
     (B, N, T, 2) (NaN where unobserved); guess 0 heads for a goal along the observed displacement,
-    guess 1 (with ``guesses`` 2) along the last velocity. 0 on the diagonal and wherever i or j has no
-    last observation. ``steps_per_frame`` and ``max_neighbors``: the rollout's ORCA resolution and
-    neighbour count; ``rollouts``: how many of the guesses are rolled out (1 to ``guesses``, default
-    all), the rest copying the last one rolled out."""
+    guess 1 (with ``guesses`` 2 or 3) along the last velocity, guess 2 (with 3) is the mean of two
+    rollouts heading along the displacement turned TURN_DEG either way. 0 on the diagonal and wherever
+    i or j has no last observation. ``steps_per_frame`` and ``max_neighbors``: the rollout's ORCA
+    resolution and neighbour count; ``rollouts``: how many of the guesses are rolled out (1 to
+    ``guesses``, default all), the rest copying the last one rolled out."""
+    if not 1 <= guesses <= GUESSES:
+        raise ValueError(f"guesses must be 1 to {GUESSES}, not {guesses!r}")
     run = guesses if rollouts is None else rollouts
     if not 1 <= run <= guesses:
         raise ValueError(f"rollouts must be 1 to guesses ({guesses}), not {rollouts!r}")
@@ -75,12 +89,17 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
     vel = np.where(both[..., None], np.nan_to_num(h[:, :, -1] - h[:, :, -2]) / FRAME_DT, 0.0)
     first = np.argmax(valid, axis=-1)                                 # the earliest observed step
     heading = pos - np.take_along_axis(np.nan_to_num(h), first[..., None, None], 2)[:, :, 0]
-    goals = [_ahead(pos, heading), _ahead(pos, vel)][:run]
+    # Each guess's goals, one rollout each; a guess is the mean of its rollouts.
+    per_guess = [[heading], [vel], [_turned(heading, TURN_DEG), _turned(heading, -TURN_DEG)]][:run]
+    goals = [_ahead(pos, d) for directions in per_guess for d in directions]
+    k = len(goals)
     p = params(steps_per_frame, max_neighbors)
-    # Every guess in one batch of scenes: one rollout call.
-    crowd = Crowd.from_arrays(np.tile(pos, (run, 1, 1)), np.tile(vel, (run, 1, 1)),
-                              np.concatenate(goals), np.tile(present, (run, 1)))
-    crowd.last_seen[:] = np.tile(last_sightings(h, p), (run, 1, 1))
-    effects = present_removal(crowd, PRED_FRAMES, p)[3]                                  # (run * B, N, N)
-    effects = np.nan_to_num(effects).reshape(run, B, N, N).transpose(1, 2, 3, 0).astype(np.float32)
-    return effects[..., np.minimum(np.arange(guesses), run - 1)]
+    # Every rollout in one batch of scenes: one call.
+    crowd = Crowd.from_arrays(np.tile(pos, (k, 1, 1)), np.tile(vel, (k, 1, 1)),
+                              np.concatenate(goals), np.tile(present, (k, 1)))
+    crowd.last_seen[:] = np.tile(last_sightings(h, p), (k, 1, 1))
+    effects = np.nan_to_num(present_removal(crowd, PRED_FRAMES, p)[3]).reshape(k, B, N, N)   # (k, B, N, N)
+    ends = np.cumsum([len(d) for d in per_guess])
+    rolled = [effects[end - len(d):end].mean(0) for d, end in zip(per_guess, ends)]
+    out = np.stack(rolled, -1).astype(np.float32)
+    return out[..., np.minimum(np.arange(guesses), run - 1)]

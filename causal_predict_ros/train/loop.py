@@ -23,6 +23,7 @@ from ..evaluation.metrics import all_agent_scores, evaluate
 from ..files import write_json
 from ..model import checkpoint
 from ..model.autobots import Forecaster, ModelConfig
+from ..model.effect_head import grow_prior
 from ..model.predictor import Predictor
 from ..sim.prior import prior_effects
 from ..sim.scene_set import PresentRemoval, SceneSet, load_scenes
@@ -286,12 +287,21 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         init_model, _ = checkpoint.load(Path(cfg.init))
         # A model without an effect head may start one that has it: the head then starts untrained.
         headless = not init_model.cfg.effect_head
-        # The prior's ORCA resolution is no weight: a head trained at one may go on at another.
-        target = replace(cfg.model, effect_prior_steps=init_model.cfg.effect_prior_steps)
-        same = init_model.cfg == (replace(target, effect_head=0, effect_prior=0) if headless else target)
+        # The prior's ORCA resolution is no weight: a head trained at one may go on at another. A head
+        # may grow to read more prior guesses (effect_head.grow_prior: it starts as it was).
+        old = init_model.cfg
+        grows = bool(old.effect_prior) and old.effect_prior < cfg.model.effect_prior
+        target = replace(cfg.model, effect_prior_steps=old.effect_prior_steps,
+                         effect_prior=old.effect_prior if grows else cfg.model.effect_prior)
+        same = old == (replace(target, effect_head=0, effect_prior=0) if headless else target)
         if not same:
             raise ConfigError(f"init checkpoint {cfg.init} has a different model config than this run")
-        model.load_state_dict(init_model.state_dict(), strict=not headless or not cfg.model.effect_head)
+        state = init_model.state_dict()
+        if grows:
+            head = {k[len("effect_head."):]: v for k, v in state.items() if k.startswith("effect_head.")}
+            grown = grow_prior(head, old.d_model, OBS_FRAMES, old.effect_prior, cfg.model.effect_prior)
+            state = {**state, **{f"effect_head.{k}": v for k, v in grown.items()}}
+        model.load_state_dict(state, strict=not headless or not cfg.model.effect_head)
     if cfg.freeze_projection:
         model.projection.requires_grad_(False)
     optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,

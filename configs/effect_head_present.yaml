@@ -4,7 +4,9 @@
 # with a fresh head. models/synthetic_effect_head.pt is this for 3 epochs (run F of
 # docs/notebook/2026-12-15-effect-head.md), then one more epoch at lr 5e-5 from F's last.pt (run G),
 # then one more at lr 5e-5 from G with effect_head_indirect_weight 4 (run H,
-# docs/notebook/2026-12-20-category-weights.md; the command in models/synthetic_effect_head.md).
+# docs/notebook/2026-12-20-category-weights.md), then from H grown to read a third rollout guess
+# (model effect_prior 3, effect_prior_steps 5) one more such epoch (run I,
+# docs/notebook/2026-12-21-prior-ensemble.md; the commands in models/synthetic_effect_head.md).
 # Run with NUMBA_NUM_THREADS=1 beside another training: the prior's rollout is compiled numba code.
 method: baseline
 train_data: data/open_area_train_present

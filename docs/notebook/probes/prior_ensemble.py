@@ -5,7 +5,7 @@
 Guess 0 heads for a goal along the observed displacement, guess 1 along the last velocity, guess 2 is the
 mean of two rollouts with guess 0's goal turned sim/prior.TURN_DEG either way (sim/prior.py). Each row
 scores one estimate (a guess, or a mean weighted by the rollouts behind it) as prior_memory.py's ``alone``
-does; the last line is the rows as JSON.
+does (its score_alone); the last line is the rows as JSON.
 """
 from __future__ import annotations
 
@@ -16,23 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from causal_predict_ros.constants import DIRECT_CAUSAL, EGO, INDIRECT_CAUSAL, NON_CAUSAL
-from causal_predict_ros.evaluation.metrics import separation
 from causal_predict_ros.sim.prior import prior_effects
 from causal_predict_ros.sim.scene_set import load_scenes
 
-
-def scores(est: np.ndarray, scenes) -> dict:
-    true, cat = scenes.effects[:, EGO].astype(float), scenes.category[:, EGO]
-    m = np.isfinite(true) & scenes.present
-    m[:, EGO] = False
-    t, e, c = true[m], est[:, EGO][m], cat[m]
-    err = np.abs(e - t)
-    auc, spearman = separation(t, e)
-    return {"auc": auc, "spearman": spearman, "ace_nc": float(err[c == NON_CAUSAL].mean()),
-            "dc_over_zero": float(err[c == DIRECT_CAUSAL].mean() / t[c == DIRECT_CAUSAL].mean()),
-            "ic_over_zero": float(err[c == INDIRECT_CAUSAL].mean() / t[c == INDIRECT_CAUSAL].mean()),
-            "ic_pairs": int((c == INDIRECT_CAUSAL).sum())}
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from prior_memory import score_alone  # noqa: E402  (a probe beside this one)
 
 
 def main(argv: list[str]) -> None:
@@ -47,11 +35,7 @@ def main(argv: list[str]) -> None:
             "mean of guesses 0 and 1": g[..., :2].mean(-1),
             "mean of guess 0 and guess 2's rollouts": (g[..., 0] + 2 * g[..., 2]) / 3,
             "mean of all four rollouts": (g[..., 0] + g[..., 1] + 2 * g[..., 2]) / 4}
-    out = {}
-    for name, est in rows.items():
-        out[name] = s = scores(est, scenes)
-        print(f"{name:42s} AUC {s['auc']:.3f} Spearman {s['spearman']:.3f} ACE-NC {s['ace_nc']:.4f} "
-              f"DC/zero {s['dc_over_zero']:.3f} IC/zero {s['ic_over_zero']:.3f} ({s['ic_pairs']} IC pairs)")
+    out = {name: score_alone(name, est, scenes, width=42) for name, est in rows.items()}
     print(json.dumps({"data": str(Path(args.open_area)), "steps": args.steps, "rows": out}))
 
 

@@ -72,17 +72,25 @@ def after_ensemble(history: np.ndarray, steps_per_frame: int, angles) -> np.ndar
     return np.stack(out, -1)
 
 
-def score_alone(name: str, est: np.ndarray, scenes) -> None:
+def alone_scores(est: np.ndarray, scenes) -> dict:
+    """The issue's scorecard of an estimate (B, N, N) on the ego's rows of a present set."""
     true, cat = scenes.effects[:, EGO].astype(float), scenes.category[:, EGO]
     m = np.isfinite(true) & scenes.present
     m[:, EGO] = False
     t, e, c = true[m], est[:, EGO][m], cat[m]
     err = np.abs(e - t)
     auc, spearman = separation(t, e)
-    print(f"{name:36s} AUC {auc:.3f} Spearman {spearman:.3f} ACE-NC {err[c == NON_CAUSAL].mean():.4f} "
-          f"DC/zero {err[c == DIRECT_CAUSAL].mean() / t[c == DIRECT_CAUSAL].mean():.3f} "
-          f"IC/zero {err[c == INDIRECT_CAUSAL].mean() / t[c == INDIRECT_CAUSAL].mean():.3f} "
-          f"({int((c == INDIRECT_CAUSAL).sum())} IC pairs)", flush=True)
+    return {"auc": auc, "spearman": spearman, "ace_nc": float(err[c == NON_CAUSAL].mean()),
+            "dc_over_zero": float(err[c == DIRECT_CAUSAL].mean() / t[c == DIRECT_CAUSAL].mean()),
+            "ic_over_zero": float(err[c == INDIRECT_CAUSAL].mean() / t[c == INDIRECT_CAUSAL].mean()),
+            "ic_pairs": int((c == INDIRECT_CAUSAL).sum())}
+
+
+def score_alone(name: str, est: np.ndarray, scenes, width: int = 36) -> dict:
+    s = alone_scores(est, scenes)
+    print(f"{name:{width}s} AUC {s['auc']:.3f} Spearman {s['spearman']:.3f} ACE-NC {s['ace_nc']:.4f} "
+          f"DC/zero {s['dc_over_zero']:.3f} IC/zero {s['ic_over_zero']:.3f} ({s['ic_pairs']} IC pairs)", flush=True)
+    return s
 
 
 def alone(path: str) -> None:

@@ -341,10 +341,18 @@ def test_the_prior_runs_at_the_models_orca_steps_and_can_roll_out_one_guess_for_
 def test_the_third_guess_averages_rollouts_with_the_first_guesses_goal_turned_either_way(monkeypatch):
     from causal_predict_ros.sim import prior
     h = _converging()
+    h[0, :, 4:] += 0.3 * np.arange(4)[None, :, None] ** 2 * np.array([0.2, -0.1])    # curving: last velocity
     three, two = prior.prior_effects(h, 3, steps_per_frame=3), prior.prior_effects(h, 2, steps_per_frame=3)
     np.testing.assert_array_equal(three[..., :2], two)            # the first two guesses are unchanged
-    assert not np.allclose(three[..., 2], three[..., 0])
-    monkeypatch.setattr(prior, "TURN_DEG", 0.0)                   # unturned: the mean of two first guesses
+    assert not np.allclose(three[..., 2], three[..., 0]) and not np.allclose(two[..., 1], two[..., 0])
+    np.testing.assert_allclose(prior._turned(np.array([[1.0, 0.0]]), 90.0), [[0.0, 1.0]], atol=1e-12)
+    turns, turned = [], prior._turned
+    monkeypatch.setattr(prior, "_turned", lambda d, degrees: turns.append((d, degrees)) or turned(d, degrees))
+    prior.prior_effects(h, 3, steps_per_frame=3)
+    assert sorted(degrees for _, degrees in turns) == [-prior.TURN_DEG, prior.TURN_DEG]
+    for direction, _ in turns:                       # the observed displacement's direction is turned
+        np.testing.assert_allclose(direction, h[:, :, -1] - h[:, :, 0])
+    monkeypatch.setattr(prior, "TURN_DEG", 0.0)      # unturned: the mean of two first guesses, not the second
     np.testing.assert_allclose(prior.prior_effects(h, 3, steps_per_frame=3)[..., 2], two[..., 0], atol=1e-6)
     for bad in (0, 4):
         with pytest.raises(ValueError, match="guesses must be 1 to 3"):
@@ -371,6 +379,14 @@ def test_a_head_grown_to_read_another_guess_starts_as_it_was_and_trains_on(tmp_p
         grow_prior(head, 16, 8, 2, 1)
     plain = tmp_path / "two.pt"
     checkpoint.save(plain, small)
+    # Training grows it the same way: at a learning rate too small to move anything, the trained head
+    # is the two-guess head's.
+    r = _train(tmp_path, data, "still", init=str(plain), lr=1e-12, effect_head_weight=100.0,
+               model={**two, "effect_prior": 3})
+    assert r.returncode == 0, r.stderr[-2000:]
+    still = checkpoint.load(tmp_path / "still" / "last.pt")[0].eval()
+    with torch.inference_mode():
+        torch.testing.assert_close(still(hist, valid, with_effects=True, prior=prior)["effects"], before)
     r = _train(tmp_path, data, "grown", init=str(plain), effect_head_weight=100.0,
                model={**two, "effect_prior": 3})
     assert r.returncode == 0, r.stderr[-2000:]

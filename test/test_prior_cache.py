@@ -91,13 +91,13 @@ def test_effects_of_a_window_beyond_max_effect_agents_or_empty_runs_the_whole_pa
     empty = Window(0.0, np.zeros(0, np.int64), np.zeros((0, 8, 2)), np.zeros(2))
     forecast, encoded = online.forecast_encoded(empty)
     assert encoded is None
-    out = online.effects_of(empty, forecast, encoded, _empty_prior())
+    out = online.effects_of(empty, forecast, encoded, _empty_prior(predictor.model.cfg.effect_prior))
     assert out.effects.shape == (0, 0) and out.forecasts.shape == (0, 12, 2)
 
 
-def _empty_prior():
+def _empty_prior(guesses):
     from causal_predict_ros.tracking.prior_cache import StalePrior
-    return StalePrior(np.zeros((0, 0, 2), np.float32), np.zeros(0, bool), 0.0)
+    return StalePrior(np.zeros((0, 0, guesses), np.float32), np.zeros(0, bool), 0.0)
 
 
 def test_an_encoding_pickles_as_plain_arrays_and_back():

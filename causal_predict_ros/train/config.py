@@ -14,6 +14,8 @@ METHODS = ("baseline", "vanilla", "augment", "contrastive", "ranking", "counterf
 # batch: vanilla its prediction loss, augment that and its scenes without a non-causal neighbour,
 # contrastive and ranking only their regulariser; baseline nothing (it reads no simulated data).
 SIM_TO_REAL = ("baseline", "vanilla", "augment", "contrastive", "ranking")
+# The methods that read no effect labels at all (nor counterfactual scenes): a dataset of tracks trains them.
+LABEL_FREE = ("baseline", "vanilla")
 # The settings that weigh the effect head's loss on the pairs of a label category (loop.head_pair_weights);
 # non-causal pairs weigh 1.
 HEAD_CATEGORY_WEIGHTS = {AMBIGUOUS: "effect_head_ambiguous_weight", DIRECT_CAUSAL: "effect_head_direct_weight",
@@ -153,8 +155,9 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     if isinstance(cfg.scale_range, bool) or not isinstance(cfg.scale_range, (int, float)) \
             or not 1 <= cfg.scale_range <= 4:
         raise ConfigError(f"scale_range must be a number from 1 (off) to 4, not {cfg.scale_range!r}")
-    labels_read = cfg.effect_head_weight > 0 or cfg.method in ("augment", "counterfactual") or \
-        (cfg.method in ("contrastive", "ranking") and not cfg.sim_data)
+    # The scaled scenes are train_data's: with sim_data, contrastive and ranking read the simulated ones' labels.
+    labels_read = cfg.effect_head_weight > 0 or (cfg.method not in LABEL_FREE and (
+        cfg.method in ("augment", "counterfactual") or not cfg.sim_data))
     if cfg.scale_range > 1 and labels_read:
         raise ConfigError("scale_range scales tracks, not effect labels: it needs a method that reads no labels "
                           "of the scaled scenes (baseline, vanilla, or contrastive/ranking with sim_data) and no "

@@ -28,7 +28,7 @@ from ..model.predictor import Predictor
 from ..sim.prior import prior_effects
 from ..sim.scene_set import PresentRemoval, SceneSet, load_scenes
 from . import losses
-from .config import HEAD_CATEGORY_WEIGHTS, TrainConfig, category_weighted
+from .config import HEAD_CATEGORY_WEIGHTS, LABEL_FREE, TrainConfig, category_weighted
 from .data import batches, counterfactual_batch, pack_counterfactuals, to_tensors
 
 METRIC_FIELDS = ["epoch", "loss", "pred_loss", "reg_loss", "head_loss", "train_ade", "val_ade", "val_fde", "val_ace",
@@ -270,7 +270,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         # A converted bag's counterfactual scenes have pasts only: nothing for these methods to train on.
         raise DatasetError(f"{causal_path}: its counterfactual scenes have no futures; method {cfg.method} "
                            f"needs simulated datasets")
-    if cfg.method not in ("baseline", "vanilla") and (causal.cf is None or causal.effects is None):
+    if cfg.method not in LABEL_FREE and (causal.cf is None or causal.effects is None):
         # A converted bag without ground truth has tracks only: enough for the prediction loss alone.
         raise DatasetError(f"{causal_path}: no causal labels (a converted bag without ground truth?); "
                            f"method {cfg.method} needs them, baseline does not")

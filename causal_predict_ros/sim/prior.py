@@ -15,8 +15,8 @@ model sets its own resolution (ModelConfig.effect_prior_steps); the head trained
 into the second (half the cost; measured there too, and not taken).
 
 A third guess is the mean of two rollouts with the first guess's goal turned TURN_DEG either way: the
-goal is not observed, and an effect averaged over nearby goals is less a hostage of one chaotic
-rollout (with the first guess, docs/notebook/2026-12-21-prior-ensemble.md).
+goal is not observed, and an effect averaged over nearby goals (the head reads it beside the first
+guess) is less a hostage of one chaotic rollout (docs/notebook/2026-12-21-prior-ensemble.md).
 """
 from __future__ import annotations
 

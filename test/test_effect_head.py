@@ -310,6 +310,24 @@ def test_a_head_with_the_prior_needs_it_and_the_predictor_supplies_it():
     np.testing.assert_allclose(Predictor(model).effect_rows(h[None], 2)[0], out.effects[2], atol=1e-6)
 
 
+def test_the_head_can_learn_at_its_own_rate_beside_a_forecaster_that_barely_moves(tmp_path, data):
+    start = tmp_path / "start.pt"
+    checkpoint.save(start, _model(32))
+    # The forecaster at a learning rate too small to move anything, the head at 1e9 times it (1e-3).
+    r = _train(tmp_path, data, "head_only", init=str(start), lr=1e-12, effect_head_lr_scale=1e9,
+               effect_head_weight=100.0)
+    assert r.returncode == 0, r.stderr[-2000:]
+    before = checkpoint.load(start)[0].state_dict()
+    after = checkpoint.load(tmp_path / "head_only" / "last.pt")[0].state_dict()
+    moved = {k: float((after[k] - before[k]).abs().max()) for k in before}
+    assert all(v < 1e-6 for k, v in moved.items() if not k.startswith("effect_head."))
+    assert max(v for k, v in moved.items() if k.startswith("effect_head.")) > 1e-4
+    for bad, message in [({"effect_head_lr_scale": 0}, "effect_head_lr_scale must be a positive number"),
+                         ({"effect_head_lr_scale": 2.0, "model": TINY}, "effect_head_lr_scale needs a model with")]:
+        with pytest.raises(ConfigError, match=message):
+            train_config.from_dict({"method": "baseline", "model": {**TINY, "effect_head": 32}, **bad})
+
+
 def _converging(n=6):
     angle = np.linspace(0, 2 * np.pi, n, endpoint=False) + 0.1
     inward = -np.c_[np.cos(angle), np.sin(angle)]                 # n walkers heading for one point

@@ -64,6 +64,9 @@ class TrainConfig:
     effect_head_ambiguous_weight: float = 1.0
     effect_head_direct_weight: float = 1.0
     effect_head_indirect_weight: float = 1.0
+    # The effect head's learning rate as a multiple of lr (the schedule scales both): a head grown or new
+    # beside a trained forecaster can learn faster than the forecaster may move
+    effect_head_lr_scale: float = 1.0
     # The head's rollout prior from the tracks up to this many frames (drawn per batch, 0 included)
     # before the present, as the predictor node hands it a prior computed beside the forecasts. (The
     # window then has 8 - lag frames, where the node's had 8: a training scene has no earlier ones.)
@@ -145,7 +148,9 @@ def _check(cfg: TrainConfig) -> TrainConfig:
     if lag and not (cfg.effect_head_weight > 0 and cfg.model.effect_prior):
         raise ConfigError("effect_prior_lag needs a head that reads a prior and trains (model: effect_prior, "
                           "effect_head_weight)")
-    for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight"):
+    if cfg.effect_head_lr_scale != 1 and not cfg.model.effect_head:
+        raise ConfigError("effect_head_lr_scale needs a model with an effect head (model: effect_head: WIDTH)")
+    for name in ("lr", "regulariser_weight", "temperature", "ade_fde_weight", "effect_head_lr_scale"):
         if not isinstance(getattr(cfg, name), (int, float)) or getattr(cfg, name) <= 0:
             raise ConfigError(f"{name} must be a positive number, not {getattr(cfg, name)!r}")
     for name in ("late_start_prob", "mirror_prob"):

@@ -92,6 +92,17 @@ def _hide(past: np.ndarray, hidden: np.ndarray) -> np.ndarray:
     return np.where(hidden[..., None], np.nan, past).astype(np.float32)
 
 
+def _parameter_groups(model: Forecaster, cfg: TrainConfig) -> list[dict]:
+    """The trainable parameters, the effect head's in a group of its own when effect_head_lr_scale is set
+    (one group otherwise, so that checkpoints of earlier runs resume as they were written)."""
+    trainable = [(name, p) for name, p in model.named_parameters() if p.requires_grad]
+    if cfg.effect_head_lr_scale == 1:
+        return [{"params": [p for _, p in trainable]}]
+    head = [p for name, p in trainable if name.startswith("effect_head.")]
+    rest = [p for name, p in trainable if not name.startswith("effect_head.")]
+    return [{"params": rest}, {"params": head, "lr_scale": float(cfg.effect_head_lr_scale)}]
+
+
 def learning_rate(cfg: TrainConfig, progress: float) -> float:
     """The learning rate after ``progress`` epochs: constant, or with ``lr_schedule: cosine`` falling from
     lr to lr_final along half a cosine over the run's epochs (a function of the step alone, so that a
@@ -304,8 +315,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         model.load_state_dict(state, strict=not headless or not cfg.model.effect_head)
     if cfg.freeze_projection:
         model.projection.requires_grad_(False)
-    optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,
-                                 weight_decay=cfg.weight_decay)
+    optimiser = torch.optim.Adam(_parameter_groups(model, cfg), lr=cfg.lr, weight_decay=cfg.weight_decay)
     start_epoch, best, resumed_rng = 0, {"value": float("inf")}, None
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
@@ -353,7 +363,7 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
                                                                     replace=False)
                 loss, pred, reg, head, stats = objective(train, idx, rng_batch, generator, sim, sim_idx)
                 for group in optimiser.param_groups:
-                    group["lr"] = learning_rate(cfg, epoch + step / len(chunks))
+                    group["lr"] = learning_rate(cfg, epoch + step / len(chunks)) * group.get("lr_scale", 1.0)
                 optimiser.zero_grad(set_to_none=True)
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)

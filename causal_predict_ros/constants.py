@@ -34,3 +34,5 @@ DEFAULT_MODEL = "synthetic_effect_head"
 # `bag play --clock`: /clock ticks per wall second between messages, as ros2 bag play's default
 # (nodes/bag_player.py says why they follow the wall clock).
 PLAY_CLOCK_HZ = 40.0
+# The most rollout guesses the effect head's prior gives (sim/prior.py; ModelConfig.effect_prior).
+PRIOR_GUESSES = 3

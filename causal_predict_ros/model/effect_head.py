@@ -38,19 +38,26 @@ def closest_approach(offset: torch.Tensor, dvel: torch.Tensor) -> torch.Tensor:
 CONTEXT = 32     # channels of the indirect-path update
 
 
-def grow_prior(state: dict, d_model: int, steps: int, guesses: int, more: int) -> dict:
-    """A head's state_dict (keys as in EffectHead, no prefix) that read ``guesses`` rollout guesses, made to
+def first_layer_inputs(d_model: int, steps: int, prior: int) -> int:
+    """Inputs of the head's first layer: [state_i, state_j, the pair's steps, j's view of i, closest
+    approach, log(prior + 0.02) and prior for each guess] (EffectHead.forward's order)."""
+    return 2 * d_model + steps * 8 + 7 + 2 + 2 * prior
+
+
+def grow_prior(state: dict, d_model: int, steps: int, guesses: int, more: int, prefix: str = "") -> dict:
+    """A state_dict whose head (keys ``prefix`` + EffectHead's) read ``guesses`` rollout guesses, made to
     read ``more``: the new guesses' input weights are zero, so the grown head starts as the one it grew
-    from (its first layer reads [state_i, state_j, pair features, log(prior + 0.02), prior])."""
+    from."""
     if not 1 <= guesses <= more:
         raise ValueError(f"a head reading {guesses} prior guesses cannot grow to read {more}")
-    w = state["net.0.weight"]
-    base = 2 * d_model + steps * 8 + 7 + 2
-    if w.shape[1] != base + 2 * guesses:
-        raise ValueError(f"the head's first layer has {w.shape[1]} inputs, not {base + 2 * guesses}")
+    w = state[prefix + "net.0.weight"]
+    base = first_layer_inputs(d_model, steps, 0)
+    if w.shape[1] != first_layer_inputs(d_model, steps, guesses):
+        raise ValueError(f"the head's first layer has {w.shape[1]} inputs, not "
+                         f"{first_layer_inputs(d_model, steps, guesses)}")
     pad = w.new_zeros(w.shape[0], more - guesses)
     logs, values = w[:, base:base + guesses], w[:, base + guesses:]
-    return {**state, "net.0.weight": torch.cat([w[:, :base], logs, pad, values, pad], 1)}
+    return {**state, prefix + "net.0.weight": torch.cat([w[:, :base], logs, pad, values, pad], 1)}
 
 
 class EffectHead(nn.Module):
@@ -64,9 +71,8 @@ class EffectHead(nn.Module):
         super().__init__()
         self.norm = nn.LayerNorm(d_model)
         self.prior = prior
-        inputs = 2 * d_model + steps * 8 + 7 + 2 + 2 * prior
-        self.net = nn.Sequential(nn.Linear(inputs, width), nn.GELU(), nn.Linear(width, width), nn.GELU(),
-                                 nn.Linear(width, 1))
+        self.net = nn.Sequential(nn.Linear(first_layer_inputs(d_model, steps, prior), width), nn.GELU(),
+                                 nn.Linear(width, width), nn.GELU(), nn.Linear(width, 1))
         self.to_path = nn.Linear(width, 2 * CONTEXT)
         self.path_norm = nn.LayerNorm(CONTEXT)
         self.from_path = nn.Linear(CONTEXT, width)

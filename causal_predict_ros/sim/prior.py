@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..constants import FRAME_DT, PRED_FRAMES
+from ..constants import FRAME_DT, PRED_FRAMES, PRIOR_GUESSES
 from .engine import NEVER, Crowd
 from .labels import present_removal
 from .params import ORCA_DT, SimParams
@@ -31,7 +31,6 @@ from .visibility import memory_frames, seen
 GOAL_AHEAD = 10.0        # m
 STEPS_PER_FRAME = 10     # ORCA steps per 0.4 s frame by default (the simulator takes 20)
 TURN_DEG = 10.0          # the third guess's goals: the first's, turned this far either way
-GUESSES = 3              # the most guesses a prior gives
 
 
 def params(steps_per_frame: int = STEPS_PER_FRAME, max_neighbors: int = SimParams.max_neighbors) -> SimParams:
@@ -73,8 +72,8 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
     i or j has no last observation. ``steps_per_frame`` and ``max_neighbors``: the rollout's ORCA
     resolution and neighbour count; ``rollouts``: how many of the guesses are rolled out (1 to
     ``guesses``, default all), the rest copying the last one rolled out."""
-    if not 1 <= guesses <= GUESSES:
-        raise ValueError(f"guesses must be 1 to {GUESSES}, not {guesses!r}")
+    if not 1 <= guesses <= PRIOR_GUESSES:
+        raise ValueError(f"guesses must be 1 to {PRIOR_GUESSES}, not {guesses!r}")
     run = guesses if rollouts is None else rollouts
     if not 1 <= run <= guesses:
         raise ValueError(f"rollouts must be 1 to guesses ({guesses}), not {rollouts!r}")
@@ -99,7 +98,6 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
                               np.concatenate(goals), np.tile(present, (k, 1)))
     crowd.last_seen[:] = np.tile(last_sightings(h, p), (k, 1, 1))
     effects = np.nan_to_num(present_removal(crowd, PRED_FRAMES, p)[3]).reshape(k, B, N, N)   # (k, B, N, N)
-    ends = np.cumsum([len(d) for d in per_guess])
-    rolled = [effects[end - len(d):end].mean(0) for d, end in zip(per_guess, ends)]
-    out = np.stack(rolled, -1).astype(np.float32)
+    parts = np.split(effects, np.cumsum([len(d) for d in per_guess])[:-1])    # each guess's rollouts
+    out = np.stack([part.mean(0) for part in parts], -1).astype(np.float32)
     return out[..., np.minimum(np.arange(guesses), run - 1)]

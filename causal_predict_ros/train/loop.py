@@ -309,9 +309,8 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
             raise ConfigError(f"init checkpoint {cfg.init} has a different model config than this run")
         state = init_model.state_dict()
         if grows:
-            head = {k[len("effect_head."):]: v for k, v in state.items() if k.startswith("effect_head.")}
-            grown = grow_prior(head, old.d_model, OBS_FRAMES, old.effect_prior, cfg.model.effect_prior)
-            state = {**state, **{f"effect_head.{k}": v for k, v in grown.items()}}
+            state = grow_prior(state, old.d_model, OBS_FRAMES, old.effect_prior, cfg.model.effect_prior,
+                               prefix="effect_head.")
         model.load_state_dict(state, strict=not headless or not cfg.model.effect_head)
     if cfg.freeze_projection:
         model.projection.requires_grad_(False)

@@ -188,6 +188,25 @@ def test_loading_never_runs_code(tmp_path):
     assert not os.path.exists("/tmp/causal_predict_pwned")
 
 
+def test_weight_average_is_the_mean_of_one_networks_weights(tmp_path):
+    paths = []
+    for seed in (0, 1):
+        torch.manual_seed(seed)
+        paths.append(tmp_path / f"m{seed}.pt")
+        checkpoint.save(paths[-1], Forecaster(ModelConfig()), {"method": "baseline", "seed": seed})
+    model, meta = checkpoint.average(paths)
+    a, b = (checkpoint.read(p)["state_dict"] for p in paths)
+    for name, value in model.state_dict().items():
+        assert torch.allclose(value, (a[name] + b[name]) / 2)
+    assert any(not torch.equal(a[k], b[k]) for k in a)           # two different networks' weights
+    assert meta == {"method": "baseline", "averaged_from": [str(p) for p in paths],
+                    "members": [{"method": "baseline", "seed": 0}, {"method": "baseline", "seed": 1}]}
+    assert not model.training
+    checkpoint.save(tmp_path / "other.pt", Forecaster(ModelConfig(d_model=32)))
+    with pytest.raises(ModelLoadError, match="another network"):
+        checkpoint.average([paths[0], tmp_path / "other.pt"])
+
+
 def test_shipped_model_names_resolve(tmp_path, monkeypatch, model_file):
     from causal_predict_ros.model import predictor as module
     (tmp_path / "mine.pt").write_bytes(model_file.read_bytes())

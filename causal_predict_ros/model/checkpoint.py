@@ -63,3 +63,33 @@ def load(path: Path) -> tuple[Forecaster, dict]:
                              f"{str(e).splitlines()[0] if str(e) else ''})") from None
     model.eval()
     return model, blob.get("metadata", {})
+
+
+def average(paths: list[Path]) -> tuple[Forecaster, dict]:
+    """The weight average of models of one network (a "model soup": fine-tunes of one start that differ in
+    their batch order average to about their mean score with less of any one run's luck), in eval mode,
+    with metadata naming the files (``averaged_from``), keeping each one's own (``members``), and at the top
+    only what every member's says alike (its method, its data): no one member's validation score or
+    command stands for the average. Every float tensor is the plain mean; any other must agree exactly."""
+    if not paths:
+        raise ModelLoadError("no model files to average")
+    blobs = [read(p) for p in paths]
+    for path, blob in zip(paths[1:], blobs[1:]):
+        if blob["config"] != blobs[0]["config"]:
+            raise ModelLoadError(f"{path}: another network than {paths[0]}'s; only one network's weights average")
+    states = [b["state_dict"] for b in blobs]
+    mean = {}
+    for name, first in states[0].items():
+        values = [s[name] for s in states]
+        if first.is_floating_point():
+            mean[name] = torch.stack(values).mean(dim=0)
+        elif all(torch.equal(first, v) for v in values[1:]):
+            mean[name] = first
+        else:
+            raise ModelLoadError(f"{name} differs between the files and is not a float tensor")
+    model = Forecaster(ModelConfig.from_dict(blobs[0]["config"]))
+    model.load_state_dict(mean)
+    model.eval()
+    members = [b.get("metadata", {}) for b in blobs]
+    shared = {k: v for k, v in members[0].items() if all(k in m and m[k] == v for m in members[1:])}
+    return model, {**shared, "averaged_from": [str(p) for p in paths], "members": members}

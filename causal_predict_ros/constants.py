@@ -34,5 +34,6 @@ DEFAULT_MODEL = "synthetic_effect_head"
 # `bag play --clock`: /clock ticks per wall second between messages, as ros2 bag play's default
 # (nodes/bag_player.py says why they follow the wall clock).
 PLAY_CLOCK_HZ = 40.0
-# The most rollout guesses the effect head's prior gives (sim/prior.py; ModelConfig.effect_prior).
-PRIOR_GUESSES = 3
+# The most channels the effect head's prior gives (sim/prior.py; ModelConfig.effect_prior): three rollout
+# guesses of the effect, then whether j looks direct for i (a neighbour in the observed frames or the rollout).
+PRIOR_GUESSES = 4

@@ -372,9 +372,29 @@ def test_the_third_guess_averages_rollouts_with_the_first_guesses_goal_turned_ei
         np.testing.assert_allclose(direction, h[:, :, -1] - h[:, :, 0])
     monkeypatch.setattr(prior, "TURN_DEG", 0.0)      # unturned: the mean of two first guesses, not the second
     np.testing.assert_allclose(prior.prior_effects(h, 3, steps_per_frame=3)[..., 2], two[..., 0], atol=1e-6)
-    for bad in (0, 4):
-        with pytest.raises(ValueError, match="guesses must be 1 to 3"):
+    for bad in (0, 5):
+        with pytest.raises(ValueError, match="guesses must be 1 to 4"):
             prior.prior_effects(h, bad)
+
+
+def test_the_fourth_channel_says_who_looks_direct_in_the_observed_frames_or_the_rollout():
+    from causal_predict_ros.sim import prior
+    from causal_predict_ros.sim.visibility import neighbour_sets
+    t = 0.4 * np.arange(8)[:, None]
+    h = np.stack([np.hstack([t, 0 * t]),                      # 0 walks +x
+                  np.hstack([2 + t, 0 * t]),                  # 1, two metres ahead of 0, the same way
+                  np.hstack([10.8 + 2.8 - t, 0 * t]),         # 2, head-on, beyond 5 m until after the present
+                  np.hstack([-30 - t, 20 + 0 * t]),           # 3, far away, walking away
+                  np.full((8, 2), np.nan)])[None]             # 4, not observed
+    h[0, 4, :3] = [[50, 50], [50.4, 50], [50.8, 50]]          # 4 left three frames before the present
+    four = prior.prior_effects(h, 4, steps_per_frame=3)
+    np.testing.assert_array_equal(four[..., :3], prior.prior_effects(h, 3, steps_per_frame=3))
+    direct = four[0, ..., 3]
+    assert set(np.unique(direct)) <= {0.0, 1.0} and not np.diag(direct).any()
+    assert direct[0, 1] == 1                                   # seen in the observed frames
+    assert not neighbour_sets(h)[0, 0, :, 2].any() and direct[0, 2] == 1     # met only in the rollout
+    assert not direct[3].any() and not direct[:, 3].any()      # never near anyone
+    assert not direct[4].any() and not direct[:, 4].any()      # no last observation
 
 
 def test_a_head_grown_to_read_another_guess_starts_as_it_was_and_trains_on(tmp_path, data):

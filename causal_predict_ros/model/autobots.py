@@ -59,7 +59,7 @@ class ModelConfig:
         if isinstance(self.effect_head, bool) or not isinstance(self.effect_head, int) or self.effect_head < 0:
             raise ConfigError(f"effect_head must be a width of at least 0 (0: none), not {self.effect_head!r}")
         if self.effect_prior not in range(PRIOR_GUESSES + 1) or (self.effect_prior and not self.effect_head):
-            raise ConfigError(f"effect_prior must be 0 to {PRIOR_GUESSES} rollout guesses, and needs an effect "
+            raise ConfigError(f"effect_prior must be 0 to {PRIOR_GUESSES} prior channels, and needs an effect "
                               f"head; got {self.effect_prior!r} with effect_head {self.effect_head!r}")
         if isinstance(self.effect_prior_steps, bool) or not isinstance(self.effect_prior_steps, int) \
                 or not 1 <= self.effect_prior_steps <= 40:

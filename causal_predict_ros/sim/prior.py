@@ -17,6 +17,12 @@ into the second (half the cost; measured there too, and not taken).
 A third guess is the mean of two rollouts with the first guess's goal turned TURN_DEG either way: the
 goal is not observed, and an effect averaged over nearby goals (the head reads it beside the first
 guess) is less a hostage of one chaotic rollout (docs/notebook/2026-12-21-prior-ensemble.md).
+
+A fourth channel is not an effect but the crowd model's guess at the pair's kind: 1 where j is in i's
+neighbour set at an observed frame (the simulator's rule on the tracks, visibility.neighbour_sets) or
+at a frame of the first guess's rollout, 0 elsewhere. The labels call a causal pair indirect when j
+is never i's neighbour; an estimate of such a pair stays well under its truth unless the head can tell
+it from the many look-alike non-causal pairs (docs/notebook/2026-12-21-head-seeds.md).
 """
 from __future__ import annotations
 
@@ -26,11 +32,12 @@ from ..constants import FRAME_DT, PRED_FRAMES, PRIOR_GUESSES
 from .engine import NEVER, Crowd
 from .labels import present_removal
 from .params import ORCA_DT, SimParams
-from .visibility import memory_frames, seen
+from .visibility import memory_frames, neighbour_sets, seen
 
 GOAL_AHEAD = 10.0        # m
 STEPS_PER_FRAME = 10     # ORCA steps per 0.4 s frame by default (the simulator takes 20)
 TURN_DEG = 10.0          # the third guess's goals: the first's, turned this far either way
+EFFECT_GUESSES = 3       # channels that are rollout effects; a fourth says who looks direct
 
 
 def params(steps_per_frame: int = STEPS_PER_FRAME, max_neighbors: int = SimParams.max_neighbors) -> SimParams:
@@ -67,16 +74,18 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
                   max_neighbors: int = SimParams.max_neighbors, rollouts: int | None = None) -> np.ndarray:
     """(B, N, N, guesses) float32 [b, i, j, g]: the rollout's effect of removing j on i, for histories
     (B, N, T, 2) (NaN where unobserved); guess 0 heads for a goal along the observed displacement,
-    guess 1 (with ``guesses`` 2 or 3) along the last velocity, guess 2 (with 3) is the mean of two
-    rollouts heading along the displacement turned TURN_DEG either way. 0 on the diagonal and wherever
-    i or j has no last observation. ``steps_per_frame`` and ``max_neighbors``: the rollout's ORCA
-    resolution and neighbour count; ``rollouts``: how many of the guesses are rolled out (1 to
-    ``guesses``, default all), the rest copying the last one rolled out."""
+    guess 1 (with ``guesses`` 2 or more) along the last velocity, guess 2 (with 3 or more) is the mean of
+    two rollouts heading along the displacement turned TURN_DEG either way; channel 3 (with 4) is 1
+    where j looks direct for i (the module's docstring), 0 elsewhere. 0 on the diagonal and wherever i
+    or j has no last observation. ``steps_per_frame`` and ``max_neighbors``: the rollout's ORCA
+    resolution and neighbour count; ``rollouts``: how many of the effect guesses are rolled out (1 to
+    ``min(guesses, 3)``, default all), the rest copying the last one rolled out."""
     if not 1 <= guesses <= PRIOR_GUESSES:
         raise ValueError(f"guesses must be 1 to {PRIOR_GUESSES}, not {guesses!r}")
-    run = guesses if rollouts is None else rollouts
-    if not 1 <= run <= guesses:
-        raise ValueError(f"rollouts must be 1 to guesses ({guesses}), not {rollouts!r}")
+    effect_guesses = min(guesses, EFFECT_GUESSES)
+    run = effect_guesses if rollouts is None else rollouts
+    if not 1 <= run <= effect_guesses:
+        raise ValueError(f"rollouts must be 1 to guesses ({effect_guesses}), not {rollouts!r}")
     h = np.asarray(history, np.float64)
     B, N = h.shape[:2]
     valid = np.all(np.isfinite(h), axis=-1)                          # (B, N, T)
@@ -97,7 +106,14 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
     crowd = Crowd.from_arrays(np.tile(pos, (k, 1, 1)), np.tile(vel, (k, 1, 1)),
                               np.concatenate(goals), np.tile(present, (k, 1)))
     crowd.last_seen[:] = np.tile(last_sightings(h, p), (k, 1, 1))
-    effects = np.nan_to_num(present_removal(crowd, PRED_FRAMES, p)[3]).reshape(k, B, N, N)   # (k, B, N, N)
+    _, neighbours, _, effects = present_removal(crowd, PRED_FRAMES, p)
+    effects = np.nan_to_num(effects).reshape(k, B, N, N)                         # (k, B, N, N)
     parts = np.split(effects, np.cumsum([len(d) for d in per_guess])[:-1])    # each guess's rollouts
     out = np.stack([part.mean(0) for part in parts], -1).astype(np.float32)
-    return out[..., np.minimum(np.arange(guesses), run - 1)]
+    out = out[..., np.minimum(np.arange(effect_guesses), run - 1)]
+    if guesses <= EFFECT_GUESSES:
+        return out
+    # Observed frames by the tracks' rule, and guess 0's rollout (the first B scenes of the batch).
+    direct = neighbour_sets(h, p=SimParams(max_neighbors=max_neighbors)).any(-2) | neighbours[:B].any(-2)
+    pair = present[:, :, None] & present[:, None, :] & ~np.eye(N, dtype=bool)
+    return np.concatenate([out, (direct & pair)[..., None].astype(np.float32)], -1)

@@ -45,13 +45,13 @@ def memory_frames(p: SimParams = SimParams(), frame_dt: float = FRAME_DT) -> int
 
 
 def neighbour_sets(traj: np.ndarray, p: SimParams = SimParams(), frame_dt: float = FRAME_DT) -> np.ndarray:
-    """(N, T, N) bool: j in i's neighbour set at frame t. traj (N, T, 2), NaN where not observed."""
-    T = traj.shape[1]
+    """(..., N, T, N) bool: j in i's neighbour set at frame t. traj (..., N, T, 2), NaN where not observed."""
+    T = traj.shape[-2]
     now, dist = _sightings(traj, p, frame_dt)
     in_range = dist < p.neighbor_dist                               # False where NaN: unobserved
     recent = np.zeros_like(now)
     for lag in range(memory_frames(p, frame_dt)):
-        recent[:, lag:] |= now[:, :T - lag]
+        recent[..., lag:, :] |= now[..., :T - lag, :]
     candidate = recent & in_range
     # Nearest max_neighbors among the candidates.
     d = np.where(candidate, dist, np.inf)

@@ -65,7 +65,8 @@ def main(argv: list[str]) -> None:
                           "blend_test": scores(w * pick(ft) + (1 - w) * ft["cv"], yt)}
         rows["cv"] = {"test": scores(split["test"][0]["cv"], split["test"][1])}
         result[fold] = rows
-        print(fold, {k: (round(v["test"][0], 3), v.get("blend_w"), round(v["blend_test"][0], 3) if "blend_test" in v else None)
+        print(fold, {k: (round(v["test"][0], 3), v.get("blend_w"),
+                         round(v["blend_test"][0], 3) if "blend_test" in v else None)
                      for k, v in rows.items()}, flush=True)
     avg = {k: [float(np.mean([result[f][k][key][i] for f in FOLDS])) for i in (0, 1)]
            for k in ("baseline", "ranking", "mean") for key in ("test",)}

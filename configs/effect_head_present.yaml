@@ -8,7 +8,7 @@
 # (model effect_prior 3, effect_prior_steps 5) one more such epoch (run I,
 # docs/notebook/2026-12-21-prior-ensemble.md), then the weight average of three more such epochs from I
 # with effect_head_lr_scale 10, seeds 2, 3, 4 (K, docs/notebook/2026-12-21-head-seeds.md), then K grown
-# to read a fourth prior channel (effect_prior 4: who looks direct) and two such epochs averaged (L,
+# to read a fourth prior channel (effect_prior 4: who looks direct), one such epoch at two seeds averaged (L,
 # docs/notebook/2026-12-21-direct-flag.md; the commands in models/synthetic_effect_head.md).
 # Run with NUMBA_NUM_THREADS=1 beside another training: the prior's rollout is compiled numba code.
 method: baseline

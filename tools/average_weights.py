@@ -3,7 +3,7 @@
     .venv/bin/python tools/average_weights.py A.pt B.pt [C.pt ...] --out SOUP.pt
 
 Used for fine-tunes of one start that differ only in their batch order (the shipped effect head:
-docs/notebook/2026-12-21-head-seeds.md).
+docs/notebook/2026-12-21-head-seeds.md, 2026-12-21-direct-flag.md).
 """
 from __future__ import annotations
 

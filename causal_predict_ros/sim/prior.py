@@ -22,7 +22,7 @@ A fourth channel is not an effect but the crowd model's guess at the pair's kind
 neighbour set at an observed frame (the simulator's rule on the tracks, visibility.neighbour_sets) or
 at a frame of the first guess's rollout, 0 elsewhere. The labels call a causal pair indirect when j
 is never i's neighbour; an estimate of such a pair stays well under its truth unless the head can tell
-it from the many look-alike non-causal pairs (docs/notebook/2026-12-21-head-seeds.md).
+it from the many look-alike non-causal pairs (docs/notebook/2026-12-21-direct-flag.md).
 """
 from __future__ import annotations
 

@@ -36,4 +36,4 @@ DEFAULT_MODEL = "synthetic_effect_head"
 PLAY_CLOCK_HZ = 40.0
 # The most channels the effect head's prior gives (sim/prior.py; ModelConfig.effect_prior): three rollout
 # guesses of the effect, then whether j looks direct for i (a neighbour in the observed frames or the rollout).
-PRIOR_GUESSES = 4
+PRIOR_CHANNELS = 4

@@ -22,7 +22,7 @@ from typing import cast
 import torch
 from torch import nn
 
-from ..constants import FRAME_DT, PRIOR_GUESSES
+from ..constants import FRAME_DT, PRIOR_CHANNELS
 from ..constants import OBS_FRAMES as OBS
 from ..constants import PRED_FRAMES as PRED
 from ..errors import ConfigError
@@ -58,15 +58,15 @@ class ModelConfig:
     def __post_init__(self):
         if isinstance(self.effect_head, bool) or not isinstance(self.effect_head, int) or self.effect_head < 0:
             raise ConfigError(f"effect_head must be a width of at least 0 (0: none), not {self.effect_head!r}")
-        if self.effect_prior not in range(PRIOR_GUESSES + 1) or (self.effect_prior and not self.effect_head):
-            raise ConfigError(f"effect_prior must be 0 to {PRIOR_GUESSES} prior channels, and needs an effect "
+        if self.effect_prior not in range(PRIOR_CHANNELS + 1) or (self.effect_prior and not self.effect_head):
+            raise ConfigError(f"effect_prior must be 0 to {PRIOR_CHANNELS} prior channels, and needs an effect "
                               f"head; got {self.effect_prior!r} with effect_head {self.effect_head!r}")
         if isinstance(self.effect_prior_steps, bool) or not isinstance(self.effect_prior_steps, int) \
                 or not 1 <= self.effect_prior_steps <= 40:
             raise ConfigError(f"effect_prior_steps must be 1 to 40 ORCA steps a frame, not {self.effect_prior_steps!r}")
         if self.effect_prior_steps != ModelConfig.effect_prior_steps and not self.effect_prior:
             raise ConfigError(f"effect_prior_steps {self.effect_prior_steps} needs a rollout prior "
-                              f"(effect_prior 1 to {PRIOR_GUESSES})")
+                              f"(effect_prior 1 to {PRIOR_CHANNELS})")
         if not isinstance(self.velocity_residual, bool):
             raise ConfigError(f"velocity_residual must be true or false, not {self.velocity_residual!r}")
         if self.social_radius is not None and len(self.social_radius) != self.encoder_layers:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..constants import FRAME_DT, PRED_FRAMES, PRIOR_GUESSES
+from ..constants import FRAME_DT, PRED_FRAMES, PRIOR_CHANNELS
 from .engine import NEVER, Crowd
 from .labels import present_removal
 from .params import ORCA_DT, SimParams
@@ -37,7 +37,7 @@ from .visibility import memory_frames, neighbour_sets, seen
 GOAL_AHEAD = 10.0        # m
 STEPS_PER_FRAME = 10     # ORCA steps per 0.4 s frame by default (the simulator takes 20)
 TURN_DEG = 10.0          # the third guess's goals: the first's, turned this far either way
-EFFECT_GUESSES = 3       # channels that are rollout effects; a fourth says who looks direct
+EFFECT_GUESSES = PRIOR_CHANNELS - 1   # channels that are rollout effects; the last says who looks direct
 
 
 def params(steps_per_frame: int = STEPS_PER_FRAME, max_neighbors: int = SimParams.max_neighbors) -> SimParams:
@@ -80,8 +80,8 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
     or j has no last observation. ``steps_per_frame`` and ``max_neighbors``: the rollout's ORCA
     resolution and neighbour count; ``rollouts``: how many of the effect guesses are rolled out (1 to
     ``min(guesses, 3)``, default all), the rest copying the last one rolled out."""
-    if not 1 <= guesses <= PRIOR_GUESSES:
-        raise ValueError(f"guesses must be 1 to {PRIOR_GUESSES}, not {guesses!r}")
+    if not 1 <= guesses <= PRIOR_CHANNELS:
+        raise ValueError(f"guesses must be 1 to {PRIOR_CHANNELS}, not {guesses!r}")
     effect_guesses = min(guesses, EFFECT_GUESSES)
     run = effect_guesses if rollouts is None else rollouts
     if not 1 <= run <= effect_guesses:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from causal_predict_ros.evaluation.metrics import scene_forecasts
 from causal_predict_ros.model.predictor import Predictor
 from causal_predict_ros.sim.prior import prior_effects
 from causal_predict_ros.sim.scene_set import load_scenes
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from prior_memory import alone_scores  # noqa: E402  (a probe beside this one)
 
 CATEGORIES = {"non-causal": NON_CAUSAL, "direct causal": DIRECT_CAUSAL, "indirect causal": INDIRECT_CAUSAL}
 
@@ -30,22 +34,23 @@ def main(argv: list[str]) -> None:
     ap.add_argument("--steps", type=int, default=5)
     args = ap.parse_args(argv)
     scenes = load_scenes(args.open_area)
-    _, est = scene_forecasts(Predictor.load(args.model, threads=1), scenes, np.arange(len(scenes)), True)
-    looks_direct = prior_effects(scenes.past.astype(np.float64), 4, args.steps)[:, 0, :, 3] > 0.5
+    B, N = scenes.past.shape[:2]
+    est = np.zeros((B, N, N))                                       # the ego's row of each scene's matrix
+    est[:, 0] = scene_forecasts(Predictor.load(args.model, threads=1), scenes, np.arange(B), True)[1]
+    looks_direct = prior_effects(scenes.past.astype(np.float64), 4, args.steps)[..., 3] > 0.5
     assert scenes.effects is not None and scenes.category is not None
-    true, cat = scenes.effects[:, 0].astype(np.float64), scenes.category[:, 0]
-    pair = np.isfinite(true) & np.isfinite(est)
-    t, e, c, d = true[pair], est[pair], cat[pair], looks_direct[pair]
+    true, cat = scenes.effects[:, 0], scenes.category[:, 0]
+    pair = np.isfinite(true) & scenes.present
+    pair[:, 0] = False
+    c, d = cat[pair], looks_direct[:, 0][pair]
     out: dict = {"model": args.model, "data": args.open_area,
                  "looks_direct": {name: {"pairs": int((c == code).sum()), "share": float(d[c == code].mean())}
                                   for name, code in CATEGORIES.items()}}
-
-    def score(x: np.ndarray) -> dict:
-        err = np.abs(x - t)
-        return {"ace_nc": float(err[c == NON_CAUSAL].mean()),
-                "dc_vs_zero": float(err[c == DIRECT_CAUSAL].mean() / t[c == DIRECT_CAUSAL].mean()),
-                "ic_vs_zero": float(err[c == INDIRECT_CAUSAL].mean() / t[c == INDIRECT_CAUSAL].mean())}
-    out["scaled"] = {"1": score(e), **{f"{s:g}": score(np.where(d, e, e * s)) for s in (1.2, 1.5, 2.0)}}
+    keys = {"ace_nc": "ace_nc", "dc_vs_zero": "dc_over_zero", "ic_vs_zero": "ic_over_zero"}
+    out["scaled"] = {}
+    for s in (1.0, 1.2, 1.5, 2.0):
+        scored = alone_scores(np.where(looks_direct, est, est * s), scenes)
+        out["scaled"][f"{s:g}"] = {k: scored[v] for k, v in keys.items()}
     for name, v in out["looks_direct"].items():
         print(f"{name}: {v['pairs']} pairs, {100 * v['share']:.0f}% look direct")
     for s, v in out["scaled"].items():

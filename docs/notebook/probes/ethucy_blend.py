@@ -68,10 +68,10 @@ def main(argv: list[str]) -> None:
         print(fold, {k: (round(v["test"][0], 3), v.get("blend_w"),
                          round(v["blend_test"][0], 3) if "blend_test" in v else None)
                      for k, v in rows.items()}, flush=True)
-    avg = {k: [float(np.mean([result[f][k][key][i] for f in FOLDS])) for i in (0, 1)]
-           for k in ("baseline", "ranking", "mean") for key in ("test",)}
-    avg_blend = {k: [float(np.mean([result[f][k]["blend_test"][i] for f in FOLDS])) for i in (0, 1)]
-                 for k in ("baseline", "ranking", "mean")}
+    def average(key: str) -> dict:
+        return {k: np.mean([result[f][k][key] for f in FOLDS], axis=0).tolist()
+                for k in ("baseline", "ranking", "mean")}
+    avg, avg_blend = average("test"), average("blend_test")
     print("average", avg, "blended", avg_blend)
     print(json.dumps({"folds": result, "average": avg, "average_blended": avg_blend}))
 

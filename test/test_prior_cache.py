@@ -29,6 +29,30 @@ def test_a_prior_of_the_wrong_shape_is_refused():
         PriorCache().store(0.0, [1, 2], np.zeros((2, 3, 1)))
 
 
+def test_pairs_the_prior_does_not_know_read_who_looks_direct_from_the_frame():
+    """Of an agent newer than the prior, the rollout channels stay 0 and the who-looks-direct channel is
+    the frame's own (sim/prior.looks_direct); known pairs keep the prior's values; a prior without that
+    channel, or with every agent known, is returned as it is."""
+    from causal_predict_ros.sim.prior import looks_direct
+    from causal_predict_ros.tracking.prior_cache import StalePrior
+    t = np.arange(8)[:, None] * np.array([0.4, 0.0])
+    history = np.stack([t + [0.0, 0.0], t + [1.0, 0.5], t + [2.0, -0.5], t + [30.0, 0.0]])
+    values = np.full((4, 4, 4), 0.25, np.float32)
+    known = np.array([True, False, True, True])
+    values[1], values[:, 1] = 0.0, 0.0                           # what lookup gives an unknown agent
+    got = StalePrior(values, known, 0.4).filled(history)
+    direct = looks_direct(history)
+    assert direct[0, 1] == 1.0 and direct[1, 2] == 1.0 and direct[3, 1] == 0.0    # the far one sees nobody
+    np.testing.assert_array_equal(got[1, :, 3], direct[1])
+    np.testing.assert_array_equal(got[:, 1, 3], direct[:, 1])
+    np.testing.assert_array_equal(got[1, :, :3], 0.0)
+    np.testing.assert_array_equal(got[np.ix_(known, known)], values[np.ix_(known, known)])
+    np.testing.assert_array_equal(values[1], 0.0)                # the stored prior is not changed
+    np.testing.assert_array_equal(StalePrior(values[..., :3], known, 0.4).filled(history), values[..., :3])
+    everyone = StalePrior(values, np.ones(4, bool), 0.4)
+    assert everyone.filled(history) is everyone.values
+
+
 def _walk(online, until: float, ids, start):
     window = None
     for k in range(int(round(until / 0.1)) + 1):
@@ -64,6 +88,8 @@ def test_the_online_path_with_a_stale_prior_and_its_unknown_agents():
     assert np.isnan(got.effects[4]).all() and np.isnan(got.effects[:, 4]).all()
     off = ~np.eye(4, dtype=bool)
     assert np.isfinite(got.effects[:4, :4][off]).all()
+    head = predictor.head_effects(encoded, prior.filled(window.history))   # the new agent's channel filled
+    np.testing.assert_array_equal(got.effects[:4, :4][off], head[:4, :4][off])
     fresh = PriorCache()
     fresh.store(window.stamp, window.ids, predictor.rollout_prior(window.history))
     np.testing.assert_allclose(online.effects_of(window, forecast, encoded, fresh.lookup(window.stamp, window.ids))

@@ -113,7 +113,20 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
     out = out[..., np.minimum(np.arange(effect_guesses), run - 1)]
     if guesses <= EFFECT_GUESSES:
         return out
-    # Observed frames by the tracks' rule, and guess 0's rollout (the first B scenes of the batch).
-    direct = neighbour_sets(h, p=SimParams(max_neighbors=max_neighbors)).any(-2) | neighbours[:B].any(-2)
-    pair = present[:, :, None] & present[:, None, :] & ~np.eye(N, dtype=bool)
-    return np.concatenate([out, (direct & pair)[..., None].astype(np.float32)], -1)
+    direct = looks_direct(h, max_neighbors, rollout=neighbours[:B].any(-2))    # guess 0's: the first B
+    return np.concatenate([out, direct[..., None]], -1)
+
+
+def looks_direct(history: np.ndarray, max_neighbors: int = SimParams.max_neighbors,
+                 rollout: np.ndarray | None = None) -> np.ndarray:
+    """(..., N, N) float32: the fourth prior channel for histories (..., N, T, 2): 1 where j is in i's
+    neighbour set at an observed frame (the tracks' rule) or, given ``rollout`` (..., N, N) bool, at a
+    frame of a rollout; 0 elsewhere, on the diagonal and wherever i or j is not observed now."""
+    h = np.asarray(history, np.float64)
+    N = h.shape[-3]
+    direct = neighbour_sets(h, p=SimParams(max_neighbors=max_neighbors)).any(-2)
+    if rollout is not None:
+        direct = direct | rollout
+    present = np.all(np.isfinite(h[..., -1, :]), axis=-1)
+    pair = present[..., :, None] & present[..., None, :] & ~np.eye(N, dtype=bool)
+    return (direct & pair).astype(np.float32)

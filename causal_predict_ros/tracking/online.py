@@ -157,7 +157,7 @@ class OnlinePredictor:
         rows = self.effect_agents(window)
         if encoded is None or prior is None or len(rows) < len(window.ids):
             return self.predict(window, prior)
-        effects = self.effects_predictor.head_effects(encoded, prior.values)
+        effects = self.effects_predictor.head_effects(encoded, prior.filled(window.history))
         return self._result(window, rows, forecast.forecasts, effects, prior)
 
     def effect_agents(self, window: Window) -> np.ndarray:
@@ -172,7 +172,7 @@ class OnlinePredictor:
         if not self.effects:
             return self.forecast(window)
         rows = self.effect_agents(window)
-        given = None if prior is None else prior.values[np.ix_(rows, rows)]
+        given = None if prior is None else prior.filled(window.history)[np.ix_(rows, rows)]
         out = self.effects_predictor.predict(window.history[rows], effects=True, prior=given)
         return self._result(window, rows, out.forecasts, out.effects, prior)
 

@@ -6,7 +6,8 @@ a prior a frame or two old costs the head little in a dense crowd and some ranki
 own at the rate the CPU allows and runs the head, half a forecast pass or less, on nearly every frame with
 the newest prior there is: :meth:`PriorCache.lookup` maps it onto the frame's agents by id. An agent the
 prior has not seen gets no effects (neither on it nor of it) until a newer prior has it; its pairs read
-a prior of 0, which also reaches the head's paths through third agents. A prior from before the track
+a rollout prior of 0, which also reaches the head's paths through third agents, and the who-looks-direct
+channel from the frame's own tracks (:meth:`StalePrior.filled`). A prior from before the track
 histories were last reset (time jumped) is never used.
 """
 from __future__ import annotations
@@ -16,6 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constants import PRIOR_CHANNELS
+from ..sim.prior import looks_direct
+
 MAX_PRIOR_AGE = 1.2   # s: an older prior is not used (three model frames)
 
 
@@ -24,6 +28,17 @@ class StalePrior:
     values: np.ndarray     # (n, n, guesses) for the agents asked about; 0 where one of the pair is unknown
     known: np.ndarray      # (n,) bool: the agent is in the prior
     age: float             # s between the prior's tracks and the frame's
+
+    def filled(self, history: np.ndarray) -> np.ndarray:
+        """:attr:`values`, where one of the pair is unknown and the prior has the who-looks-direct
+        channel (sim/prior.py), with that channel read from the frame's own ``history`` (n, T, 2)
+        instead of 0 ("not direct"): the head reaches known pairs through third agents too."""
+        if self.known.all() or self.values.shape[-1] < PRIOR_CHANNELS:
+            return self.values
+        newer = ~self.known[:, None] | ~self.known[None, :]
+        values = self.values.copy()
+        values[newer, -1] = looks_direct(history)[newer]
+        return values
 
 
 class PriorCache:

@@ -195,6 +195,22 @@ def test_auc_and_spearman_are_their_definitions():
     assert separation(np.full(5, 0.5), np.arange(5.0)) == (None, None)          # nothing to compare
 
 
+def test_the_scorecard_against_the_zero_estimator():
+    """ACE by category, and the causal categories' ACE over the zero estimator's (its error is the true
+    effect) on the same pairs; None for a category without pairs."""
+    from causal_predict_ros.constants import DIRECT_CAUSAL, INDIRECT_CAUSAL, NON_CAUSAL
+    from causal_predict_ros.evaluation.metrics import against_zero
+    true = np.array([0.0, 0.01, 0.4, 0.6, 0.2])
+    est = np.array([0.02, 0.0, 0.3, 0.9, 0.05])
+    cat = np.array([NON_CAUSAL, NON_CAUSAL, DIRECT_CAUSAL, DIRECT_CAUSAL, INDIRECT_CAUSAL])
+    got = against_zero(true, est, cat)
+    assert got["ace_nc"] == pytest.approx(0.015) and got["ace_dc"] == pytest.approx(0.2)
+    assert got["dc_vs_zero"] == pytest.approx(0.2 / 0.5) and got["ic_vs_zero"] == pytest.approx(0.15 / 0.2)
+    assert against_zero(true, true, cat)["dc_vs_zero"] == 0.0
+    none = against_zero(true[:4], est[:4], cat[:4])
+    assert none["ace_ic"] is None and none["ic_vs_zero"] is None and none["auc"] is not None
+
+
 @pytest.mark.parametrize("method", ["ranking", "contrastive"])
 def test_compare_without_dropout_leaves_the_removal_alone_in_the_comparison(data, method):
     """The regulariser of one batch under two dropout draws: the same with compare_without_dropout (the

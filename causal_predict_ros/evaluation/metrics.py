@@ -51,6 +51,21 @@ def separation(true: np.ndarray, estimated: np.ndarray) -> tuple[float | None, f
     return auc, spearman
 
 
+def against_zero(true: np.ndarray, estimated: np.ndarray, category: np.ndarray) -> dict:
+    """ACE by category over labelled pairs (1-D arrays), AUC and Spearman, and ACE-DC and ACE-IC over
+    the zero estimator's ("nobody affects anybody": its error on a pair is the true effect) on the same
+    pairs: issue 14's scorecard (tools/effect_targets.py). None where a category has no pair."""
+    err = np.abs(estimated - true)
+    out: dict[str, Any] = {}
+    for key, code in (("ace_nc", NON_CAUSAL), ("ace_dc", DIRECT_CAUSAL), ("ace_ic", INDIRECT_CAUSAL)):
+        m = category == code
+        out[key] = float(err[m].mean()) if m.any() else None
+        if code != NON_CAUSAL:
+            out[f"{key[4:]}_vs_zero"] = float(err[m].mean() / true[m].mean()) if m.any() else None
+    out["auc"], out["spearman"] = separation(true, estimated)
+    return out
+
+
 def displacement(forecast: np.ndarray, future: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-agent ADE and FDE, (..., 12, 2) against (..., 12, 2)."""
     d = np.linalg.norm(forecast - future, axis=-1)

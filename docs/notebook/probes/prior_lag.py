@@ -8,7 +8,8 @@ What a node gets when the prior is computed beside the forecasts, at the rate th
 head (cheap) runs on every frame with the newest prior there is. An agent not yet observed ``lag``
 frames ago has no stale prior: its pairs read a prior of 0 here (the node leaves them out instead);
 ``no_prior_pairs`` counts the ego's scored pairs that involve such an agent. ``--refresh-direct``: the
-who-looks-direct channel also reads the present tracks, as the node's ``StalePrior.filled`` does.
+who-looks-direct channel of every pair also reads the present tracks (the node's ``StalePrior.filled``
+does so for the pairs of agents the prior does not know).
 """
 from __future__ import annotations
 

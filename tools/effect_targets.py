@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from causal_predict_ros.constants import DIRECT_CAUSAL, INDIRECT_CAUSAL
-from causal_predict_ros.evaluation.metrics import against_zero, evaluate
+from causal_predict_ros.evaluation.metrics import evaluate
 from causal_predict_ros.files import write_json
 from causal_predict_ros.model.predictor import Predictor
 from causal_predict_ros.sim.scene_set import load_scenes
@@ -31,8 +31,6 @@ def score(predictor: Predictor, data: Path) -> dict:
     # The zero estimator's error on a pair is its true effect.
     metrics["zero"] = {key: float(np.mean(pairs["true"][pairs["category"] == code]))
                        for key, code in (("ace_dc", DIRECT_CAUSAL), ("ace_ic", INDIRECT_CAUSAL))}
-    scores = against_zero(pairs["true"], pairs["estimated"], pairs["category"])
-    metrics.update(dc_vs_zero=scores["dc_vs_zero"], ic_vs_zero=scores["ic_vs_zero"])
     metrics["pairs"] = int(len(pairs["true"]))
     return metrics
 

@@ -54,7 +54,7 @@ def separation(true: np.ndarray, estimated: np.ndarray) -> tuple[float | None, f
 def against_zero(true: np.ndarray, estimated: np.ndarray, category: np.ndarray) -> dict:
     """ACE by category over labelled pairs (1-D arrays), AUC and Spearman, and ACE-DC and ACE-IC over
     the zero estimator's ("nobody affects anybody": its error on a pair is the true effect) on the same
-    pairs: issue 14's scorecard (tools/effect_targets.py). None where a category has no pair."""
+    pairs: issue 14's scorecard (evaluate, tools/effect_targets.py). None where a category has no pair."""
     err = np.abs(estimated - true)
     out: dict[str, Any] = {}
     for key, code in (("ace_nc", NON_CAUSAL), ("ace_dc", DIRECT_CAUSAL), ("ace_ic", INDIRECT_CAUSAL)):
@@ -146,7 +146,7 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
     ade, fde = displacement(factual[scored], future[scored, EGO])
     result: dict[str, Any] = {"scenes": int(len(idx)), "scored": int(scored.sum()), "ade": float(ade.mean()),
               "fde": float(fde.mean()), "ace": None, "ace_nc": None, "ace_dc": None, "ace_ic": None,
-              "auc": None, "spearman": None, "ace_by_quantile": None}
+              "dc_vs_zero": None, "ic_vs_zero": None, "auc": None, "spearman": None, "ace_by_quantile": None}
     if not labelled:
         return result
     assert scenes.effects is not None and scenes.category is not None
@@ -155,10 +155,7 @@ def evaluate(predictor, scenes: SceneSet, max_scenes: int | None = None, seed: i
     pair = np.isfinite(true) & np.isfinite(est)
     err = np.abs(est - true)
     result["ace"] = float(err[pair].mean())
-    for key, code in (("ace_nc", NON_CAUSAL), ("ace_dc", DIRECT_CAUSAL), ("ace_ic", INDIRECT_CAUSAL)):
-        m = pair & (cat == code)
-        result[key] = float(err[m].mean()) if m.any() else None
-    result["auc"], result["spearman"] = separation(true[pair], est[pair])
+    result.update(against_zero(true[pair], est[pair], cat[pair]))
     edges = np.quantile(true[pair], np.linspace(0, 1, QUANTILES + 1))
     bins = np.clip(np.searchsorted(edges, true[pair], side="right") - 1, 0, QUANTILES - 1)
     result["ace_by_quantile"] = [{"effect_from": float(edges[q]), "effect_to": float(edges[q + 1]),

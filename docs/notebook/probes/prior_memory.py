@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from causal_predict_ros.constants import DIRECT_CAUSAL, EGO, FRAME_DT, INDIRECT_CAUSAL, NON_CAUSAL, PRED_FRAMES
-from causal_predict_ros.evaluation.metrics import separation
+from causal_predict_ros.evaluation.metrics import against_zero
 from causal_predict_ros.sim import prior as sim_prior
 from causal_predict_ros.sim.engine import Crowd
 from causal_predict_ros.sim.labels import present_removal
@@ -78,12 +78,9 @@ def alone_scores(est: np.ndarray, scenes) -> dict:
     m = np.isfinite(true) & scenes.present
     m[:, EGO] = False
     t, e, c = true[m], est[:, EGO][m], cat[m]
-    err = np.abs(e - t)
-    auc, spearman = separation(t, e)
-    return {"auc": auc, "spearman": spearman, "ace_nc": float(err[c == NON_CAUSAL].mean()),
-            "dc_over_zero": float(err[c == DIRECT_CAUSAL].mean() / t[c == DIRECT_CAUSAL].mean()),
-            "ic_over_zero": float(err[c == INDIRECT_CAUSAL].mean() / t[c == INDIRECT_CAUSAL].mean()),
-            "ic_pairs": int((c == INDIRECT_CAUSAL).sum())}
+    s = against_zero(t, e, c)
+    return {"auc": s["auc"], "spearman": s["spearman"], "ace_nc": s["ace_nc"], "dc_over_zero": s["dc_vs_zero"],
+            "ic_over_zero": s["ic_vs_zero"], "ic_pairs": int((c == INDIRECT_CAUSAL).sum())}
 
 
 def score_alone(name: str, est: np.ndarray, scenes, width: int = 36) -> dict:
@@ -118,7 +115,7 @@ def ensemble(open_area: str, density: str) -> None:
 
 
 def indirect(*paths: str) -> None:
-    from causal_predict_ros.constants import DIRECT_CAUSAL, INDIRECT_CAUSAL, NON_CAUSAL
+    from causal_predict_ros.constants import INDIRECT_CAUSAL
     from causal_predict_ros.evaluation.metrics import evaluate
     from causal_predict_ros.model.predictor import Predictor
     predictor = Predictor.load("synthetic_effect_head", threads=1)

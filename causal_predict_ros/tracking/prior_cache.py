@@ -20,7 +20,10 @@ import numpy as np
 from ..constants import PRIOR_CHANNELS
 from ..sim.prior import looks_direct
 
-MAX_PRIOR_AGE = 1.2   # s: an older prior is not used (three model frames)
+# s: an older prior is not used (six model frames). An old prior costs the head some ranking, less in a
+# dense crowd (docs/notebook/2026-12-21-head-trade.md, "How old a prior"), but a frame without one runs
+# the whole pass, which on a loaded CPU holds the effects process long enough to skip the next frames.
+MAX_PRIOR_AGE = 2.4
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,61 @@
+"""Probe: how often a fresh pair of test sets would meet every target of issue 14, per model.
+
+    .venv/bin/python docs/notebook/probes/pass_rate.py NAME=DIR:TAG ... [--draws 200000]
+
+Each argument names the records of tools/effect_targets.py for one model on the ten development pairs
+of sets, DIR/s{seed}_{seed+1}_{TAG}.json. The count is how many of the ten meet every target. The
+rate models a fresh pair as the model's mean over the ten plus the set-to-set spread: a normal draw
+with the covariance of the first model's six scores around their mean (the same draws for every
+model, so the rates compare), and counts the draws that meet every target.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+SEEDS = (77, 91, 93, 101, 111, 121, 131, 141, 151, 161)
+NAMES = ("AUC", "Spearman", "ACE-NC", "ACE-DC", "ACE-IC", "density ACE-DC")
+LIMITS = np.array([0.95, 0.7, 0.03, 0.5, 0.6, 0.6])
+AT_LEAST = np.array([True, True, False, False, False, False])
+
+
+def scores(folder: Path, tag: str) -> np.ndarray:
+    rows = []
+    for s in SEEDS:
+        record = json.loads((folder / f"s{s}_{s + 1}_{tag}.json").read_text())
+        entry = next(iter(record["models"].values()))
+        o, d = entry["open_area"], entry["density"]
+        rows.append([o["auc"], o["spearman"], o["ace_nc"], o["dc_vs_zero"], o["ic_vs_zero"], d["dc_vs_zero"]])
+    return np.array(rows)
+
+
+def meets(x: np.ndarray) -> np.ndarray:
+    return np.where(AT_LEAST, x >= LIMITS, x <= LIMITS).all(-1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("models", nargs="+", help="NAME=DIR:TAG")
+    ap.add_argument("--draws", type=int, default=200_000)
+    args = ap.parse_args()
+    models = {}
+    for spec in args.models:
+        name, rest = spec.split("=", 1)
+        folder, tag = rest.rsplit(":", 1)
+        models[name] = scores(Path(folder), tag)
+    first = next(iter(models.values()))
+    spread = np.cov((first - first.mean(0)).T)
+    draws = np.random.default_rng(0).multivariate_normal(np.zeros(len(NAMES)), spread, args.draws)
+    print("| model | " + " | ".join(f"{n} mean" for n in NAMES) + " | sets meeting every target | fresh-pair rate |")
+    print("|---" * (len(NAMES) + 3) + "|")
+    for name, v in models.items():
+        mean = v.mean(0)
+        print(f"| {name} | " + " | ".join(f"{m:.4f}" for m in mean)
+              + f" | {int(meets(v).sum())} of {len(SEEDS)} | {meets(mean + draws).mean():.2f} |")
+
+
+if __name__ == "__main__":
+    main()

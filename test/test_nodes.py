@@ -312,7 +312,8 @@ def test_an_effect_heads_prior_runs_in_a_child_and_the_head_beside_the_forecasts
                          "the prior passes in the diagnostics")
         os.kill(child, 9)
         killed_at = t
-        # Effects go on (an older prior, else the whole pass) and the prior process is started anew.
+        # Effects go on (the newest prior while it is recent enough, then the new process's first) and the
+        # prior process is started anew.
         probe.wait_until(lambda: frames_answered(killed_at + 2.0, 5), "effects after the kill")
         probe.wait_until(lambda: (diagnostic(probe, "predictor_node") or {}).get("prior_process_restarts") == "1",
                          "the restart in the diagnostics")

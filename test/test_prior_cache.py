@@ -7,7 +7,7 @@ from causal_predict_ros.tracking.prior_cache import PriorCache
 
 def test_lookup_maps_the_prior_onto_the_frames_agents_by_id():
     cache = PriorCache(max_age=1.0)
-    assert cache.lookup(0.0, [1, 2]) is None                        # nothing stored yet
+    assert cache.lookup(0.0, [1, 2]) is None and not cache.holds()  # nothing stored yet
     values = np.arange(3 * 3 * 2, dtype=np.float32).reshape(3, 3, 2)
     cache.store(10.0, [30, 10, 20], values, resets=2)
     got = cache.lookup(10.5, [20, 40, 30], resets=2)               # 40 is new, 10 has gone
@@ -17,7 +17,8 @@ def test_lookup_maps_the_prior_onto_the_frames_agents_by_id():
     np.testing.assert_array_equal(got.values[2, 0], values[0, 2])
     np.testing.assert_array_equal(got.values[1], 0.0)
     np.testing.assert_array_equal(got.values[:, 1], 0.0)
-    assert cache.lookup(11.01, [20], resets=2) is None              # too old
+    assert cache.lookup(11.01, [20], resets=2) is None              # too old, but one is held (the node
+    assert cache.holds(resets=2) and not cache.holds(resets=3)      # then skips the frame's effects)
     assert cache.lookup(9.9, [20], resets=2).age == pytest.approx(-0.1)   # from a newer frame: as good
     assert cache.lookup(8.9, [20], resets=2) is None
     assert cache.lookup(10.5, [20], resets=3) is None               # the histories were reset since

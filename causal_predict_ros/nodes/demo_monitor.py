@@ -21,7 +21,8 @@ RECORDED = {"/crowd/tracks": "sensor_msgs/msg/PointCloud2", "/crowd/forecasts": 
             "/crowd/causal_effects_gt": "sensor_msgs/msg/PointCloud2"}
 # The predictor node's diagnostics the summary keeps (their last values): how its effects kept up.
 PREDICTOR_KEYS = ("frames_predicted", "frames_skipped", "frames_with_effects", "effect_frames_skipped",
-                  "effect_frames_without_prior", "prior_passes", "prior_age_p50_ms", "prior_age_p95_ms")
+                  "effect_frames_without_prior", "effect_frames_prior_too_old", "prior_passes",
+                  "prior_age_p50_ms", "prior_age_p95_ms")
 
 
 class DemoMonitor(Node):

@@ -15,7 +15,8 @@ never queues stale work):
   prior, a third worker keeps the newest prior computed in a child process of its own at the lowest
   priority (tracking/prior_cache.py), the forecast worker keeps its pass's encoding, and the effects
   process runs only the head on that encoding with the newest prior there is (within MAX_PRIOR_AGE
-  of the frame; without one, the whole pass). The head costs half a forecast pass or less, so effects
+  of the frame; before the first one, the whole pass; with only an older one, no effects for that
+  frame). The head costs half a forecast pass or less, so effects
   come with nearly every frame, where the whole pass could follow only some.
 Malformed frames (bad layout, NaN or out-of-bound coordinates, duplicate ids, another frame_id, stamps
 going backwards) are rejected and counted; the node keeps serving the valid ones. Work per frame is
@@ -123,7 +124,8 @@ class PredictorNode(Node):
         # The newest window waiting for each worker, and what the diagnostics report.
         self.to_forecast, self.to_effects, self.to_prior = Newest(), Newest(), Newest()
         self.received = self.predicted = self.with_effects = self.rejected = self.stale = self.cut = 0
-        self.without_prior = 0                  # head frames that had no recent prior: the whole pass ran
+        self.without_prior = 0                  # head frames before the first prior: the whole pass ran
+        self.prior_too_old = 0                  # head frames whose newest prior was too old: no effects
         self.closing = threading.Event()     # set first at shutdown: nothing is published after it
         self.arrivals = deque(maxlen=200)       # wall times of accepted frames
         self.latency = deque(maxlen=200)        # s from frame arrival to forecasts published
@@ -220,13 +222,18 @@ class PredictorNode(Node):
 
     def head_effects(self, window, forecast, encoded, header: Header, arrival: float) -> None:
         """The effect head on the forecast pass's encoding, with the newest prior, in the effects process
-        (effects worker); with no prior recent enough (the first frames, a slow or restarted prior
-        process), the whole pass there, which computes its own."""
+        (effects worker). Before the first prior since the histories' last reset, the whole pass there,
+        which computes its own; once there is one but it is too old (a slow or restarted prior process),
+        no effects for this frame: the whole pass would hold the effects process as long as a prior
+        takes, and the frames behind it would go without."""
         assert self.priors is not None
         used: list = []
+        prior = self.priors.lookup(window.stamp, window.ids, window.resets)
+        if prior is None and self.priors.holds(window.resets):
+            self.prior_too_old += 1
+            return
 
         def stage():
-            prior = self.priors.lookup(window.stamp, window.ids, window.resets)
             if prior is None:
                 self.without_prior += 1
             else:
@@ -309,6 +316,7 @@ class PredictorNode(Node):
                   **latency_ms("effects_latency", list(self.effects_latency)),
                   "prior_passes": self.priors.stored if self.priors else 0,
                   "effect_frames_without_prior": self.without_prior,
+                  "effect_frames_prior_too_old": self.prior_too_old,
                   "prior_process_restarts": self.prior_process.restarts if self.prior_process else 0,
                   **latency_ms("prior_age", list(self.prior_age)),
                   "last_rejection": self.last_rejection}

@@ -21,8 +21,7 @@ from ..constants import PRIOR_CHANNELS
 from ..sim.prior import looks_direct
 
 # s: an older prior is not used (six model frames). An old prior costs the head some ranking, less in a
-# dense crowd (docs/notebook/2026-12-21-head-trade.md, "How old a prior"), but a frame without one runs
-# the whole pass, which on a loaded CPU holds the effects process long enough to skip the next frames.
+# dense crowd (docs/notebook/2026-12-21-head-trade.md, "How old a prior").
 MAX_PRIOR_AGE = 2.4
 
 
@@ -62,6 +61,12 @@ class PriorCache:
         with self._lock:
             self._latest = (float(stamp), int(resets), ids[order], values[np.ix_(order, order)])
             self.stored += 1
+
+    def holds(self, resets: int = 0) -> bool:
+        """Whether a prior from after the histories' ``resets``-th reset is stored, however old."""
+        with self._lock:
+            latest = self._latest
+        return latest is not None and latest[1] == resets
 
     def lookup(self, stamp: float, ids, resets: int = 0) -> StalePrior | None:
         """The newest prior for the agents ``ids`` at ``stamp``; None when there is none, when it is more

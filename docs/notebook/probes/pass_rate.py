@@ -15,11 +15,12 @@ import json
 from pathlib import Path
 
 import numpy as np
+from scorecard_table import TARGETS
 
 SEEDS = (77, 91, 93, 101, 111, 121, 131, 141, 151, 161)
-NAMES = ("AUC", "Spearman", "ACE-NC", "ACE-DC", "ACE-IC", "density ACE-DC")
-LIMITS = np.array([0.95, 0.7, 0.03, 0.5, 0.6, 0.6])
-AT_LEAST = np.array([True, True, False, False, False, False])
+NAMES = [t[0] for t in TARGETS]
+LIMITS = np.array([t[3] for t in TARGETS])
+AT_LEAST = np.array([t[4] for t in TARGETS])
 
 
 def scores(folder: Path, tag: str) -> np.ndarray:
@@ -27,8 +28,7 @@ def scores(folder: Path, tag: str) -> np.ndarray:
     for s in SEEDS:
         record = json.loads((folder / f"s{s}_{s + 1}_{tag}.json").read_text())
         entry = next(iter(record["models"].values()))
-        o, d = entry["open_area"], entry["density"]
-        rows.append([o["auc"], o["spearman"], o["ace_nc"], o["dc_vs_zero"], o["ic_vs_zero"], d["dc_vs_zero"]])
+        rows.append([entry[test_set][key] for _, test_set, key, _, _ in TARGETS])
     return np.array(rows)
 
 

@@ -11,6 +11,12 @@ from __future__ import annotations
 import json
 import sys
 
+# Issue 14's targets, the one list the probes check: (label, test set, record key, limit, a lower bound).
+TARGETS = (("AUC", "open_area", "auc", 0.95, True), ("Spearman", "open_area", "spearman", 0.7, True),
+           ("ACE-NC", "open_area", "ace_nc", 0.03, False), ("ACE-DC", "open_area", "dc_vs_zero", 0.5, False),
+           ("ACE-IC", "open_area", "ic_vs_zero", 0.6, False),
+           ("density ACE-DC", "density", "dc_vs_zero", 0.6, False))
+
 
 def rows(record: dict, key: str | None) -> tuple[dict, dict]:
     if "rows" in record:                                             # prior_lag.py: the fresh prior's row
@@ -21,8 +27,8 @@ def rows(record: dict, key: str | None) -> tuple[dict, dict]:
 
 
 def meets(o: dict, d: dict) -> bool:
-    return (o["auc"] >= 0.95 and o["spearman"] >= 0.7 and o["ace_nc"] <= 0.03 and o["dc_vs_zero"] <= 0.5
-            and o["ic_vs_zero"] <= 0.6 and d["dc_vs_zero"] <= 0.6)
+    sets = {"open_area": o, "density": d}
+    return all(sets[s][k] >= limit if lower else sets[s][k] <= limit for _, s, k, limit, lower in TARGETS)
 
 
 def main(argv: list[str]) -> None:

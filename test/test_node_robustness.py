@@ -1,5 +1,6 @@
 """predictor_node as a robot stack meets it, over Fast DDS on loopback: a hostile stream between the frames
 of a valid crowd, SIGINT in the middle of an effects or prior pass, a namespace and remaps, a best-effort tracker."""
+import gc
 import os
 import signal
 import threading
@@ -139,8 +140,17 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
             stream += [tracks_cloud(t, ids, pos), hostile(k, t + 0.01)]
             sent[round(t, 3)] = set(ids.tolist())
         end = t
+        # This process is the stream's source: a full collection of its heap (the whole suite's, by this
+        # test) would pause it, and the frames due meanwhile would go out in one burst, of which the node
+        # takes only the newest. Frozen, a collection walks only what the stream itself allocates.
+        collected = time.perf_counter()
+        gc.collect()
+        collected = time.perf_counter() - collected
+        gc.freeze()
+        behind = np.zeros(len(stream))      # s each message went out after its time
         wall0 = time.monotonic()
         for k, msg in enumerate(stream):
+            behind[k] = time.monotonic() - (wall0 + 0.01 * k)
             pub.publish(msg)
             time.sleep(max(0.0, wall0 + 0.01 * (k + 1) - time.monotonic()))     # 50 Hz of each kind
         wall = time.monotonic() - wall0
@@ -162,10 +172,13 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         at, mb = np.array(samples).T
         early = mb[at < wall0 + 2 * wall / 3].max()
         late = mb[(at >= wall0 + 2 * wall / 3) & (at <= wall0 + wall)].max()
+        behind_ms = np.round(1000 * behind.reshape(6, -1).max(1)).astype(int).tolist()     # per two seconds
         report = (f"hostile stream ({wall:.1f} s): {len(valid)} forecasts of 600 valid frames, per second of the "
                   f"stream {per_second.tolist()}, peak resident {mb.max():.0f} MB (before the stream "
                   f"{mb[at < wall0].max(initial=0):.0f}, its first two thirds {early:.0f}, its last third {late:.0f}; "
-                  f"by process {peaks}), diagnostics {diag}")
+                  f"by process {peaks}), the stream's source at most {1000 * behind.max():.0f} ms behind its "
+                  f"schedule (per two seconds {behind_ms} ms; its full collection before it {1000 * collected:.0f} "
+                  f"ms), diagnostics {diag}")
         print(report)
         assert (per_two_seconds >= 5).all(), report       # on an idle 2-core machine: about 25 a second
         assert late <= (1 + GROWTH) * early and mb.max() < RSS_BUDGET_MB, report
@@ -176,6 +189,7 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         assert int(diag["frames_cut"]) > 0 and int(diag["frames_stale"]) > 0
         assert diag["history_resets"] == "0"
     finally:
+        gc.unfreeze()
         done.set()
         assert pred.stop() == 0
 

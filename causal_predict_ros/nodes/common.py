@@ -1,6 +1,7 @@
 """What both nodes share: parameters with descriptions and ranges, stamps, clouds, markers, main()."""
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import threading
@@ -123,6 +124,11 @@ def main_for(node_class, args=None) -> int:
     node = executor = None
     try:
         node = node_class()
+        # What the node loaded (rclpy, torch, numba, its model: some 200,000 objects) lives as long as it
+        # does. Left to the collector, each full collection walks all of it, a quarter of a second or more
+        # holding the interpreter lock, in which no forecast moves (docs/interfaces.md); frozen, a full
+        # collection walks only what came later.
+        gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():

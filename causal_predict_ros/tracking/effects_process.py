@@ -13,6 +13,7 @@ parent computed for its forecasts; :class:`PriorProcess` only an effect head's r
 from __future__ import annotations
 
 import ctypes
+import gc
 import multiprocessing
 import os
 import signal
@@ -58,6 +59,7 @@ def _answer(conn, compute, niceness: int) -> None:
     12 s stream and its warm-up (no prior at all), and a child stopped before it finished left numba
     nothing to cache for the next start."""
     os.nice(niceness)
+    gc.freeze()             # what the child loaded lives as long as it does: no full collection walks it
     conn.send("ready")
     while True:
         try:

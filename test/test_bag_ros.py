@@ -114,8 +114,11 @@ def test_record_with_use_sim_time_stamps_messages_with_the_clock(probe, tmp_path
     stamps = np.array([to_sec(msg.header.stamp) for _, msg in recorded[TRACKS]])
     left_out = len(sim) - len(received)             # the first few may come before the recorder hears a clock
     assert len(received) >= 25 and (not left_out or f"{left_out} heard before the first /clock" in err), err
-    # each at the clock heard just before it (or one tick earlier, if the clock's callback came later)
-    assert np.all((received >= stamps - 0.1 - 1e-6) & (received <= stamps + 1e-6)), (received - stamps)
+    # Each at the clock heard just before it, or one tick off where the recorder took the two topics'
+    # callbacks the other way round (the clock's came later, or its next one first: seen once, on the first
+    # message, with the suite's load on the host), never at the wall clock.
+    off = received - stamps
+    assert np.all(np.abs(off) <= 0.1 + 1e-6) and np.mean(np.abs(off) < 1e-6) >= 0.8, off
 
 
 def test_record_every_topic_and_a_best_effort_publisher_that_joins_late(probe, tmp_path):

@@ -1,3 +1,5 @@
+import gc
+
 import numpy as np
 import pytest
 
@@ -32,6 +34,11 @@ def probe():
     from ros_probe import Probe
     rclpy.init()
     p = Probe()
+    # This process publishes and listens for the nodes under test. By these modules the suite's heap is
+    # large (a full collection of it took 847 ms: docs/notebook/2026-12-21-ci-stall.md), and a collection
+    # holds the probe's threads as long; frozen, a collection walks only what the module makes itself.
+    gc.freeze()
     yield p
+    gc.unfreeze()
     p.close()
     rclpy.try_shutdown()

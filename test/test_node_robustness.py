@@ -140,9 +140,10 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
             stream += [tracks_cloud(t, ids, pos), hostile(k, t + 0.01)]
             sent[round(t, 3)] = set(ids.tolist())
         end = t
-        # This process is the stream's source: a full collection of its heap (the whole suite's, by this
-        # test) would pause it, and the frames due meanwhile would go out in one burst, of which the node
-        # takes only the newest. Frozen, a collection walks only what the stream itself allocates.
+        # This process is the stream's source: a full collection would pause it, and the frames due
+        # meanwhile would go out in one burst, of which the node takes only the newest. The probe froze the
+        # suite's heap (conftest.py); what this module made since is collected now and frozen with it, so
+        # a collection during the stream walks only what the stream allocates (the fixture unfreezes all).
         collected = time.perf_counter()
         gc.collect()
         collected = time.perf_counter() - collected
@@ -189,7 +190,6 @@ def test_forecasts_keep_coming_through_a_hostile_stream_with_bounded_memory(prob
         assert int(diag["frames_cut"]) > 0 and int(diag["frames_stale"]) > 0
         assert diag["history_resets"] == "0"
     finally:
-        gc.unfreeze()
         done.set()
         assert pred.stop() == 0
 

@@ -30,6 +30,8 @@ if TYPE_CHECKING:       # not at run time: the prior process's child needs no mo
     from ..model.predictor import Prediction
 
 EFFECTS_NAME, PRIOR_NAME = "cp-effects", "cp-prior"     # the children's process names
+LOWEST_NICENESS = 19    # a child's pass takes only the CPU the node and everything else leave
+HEAD_NICENESS = 10      # the effect head's short pass, ahead of the prior's long one (still far behind the node)
 
 
 def _child_setup(threads: int, name: str) -> None:
@@ -182,9 +184,10 @@ class _Child:
 class EffectsProcess(_Child):
     """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process."""
 
-    def __init__(self, model, threads: int = 1, niceness: int = 19, estimator: str = "model"):
-        """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves;
-        ``estimator``: the Predictor's (model/predictor.py)."""
+    def __init__(self, model, threads: int = 1, niceness: int = LOWEST_NICENESS, estimator: str = "model"):
+        """``niceness`` by default the lowest priority, 19: the pass takes only CPU the parent process
+        leaves (the node serves the head at HEAD_NICENESS, ahead of its prior process); ``estimator``: the
+        Predictor's (model/predictor.py)."""
         super().__init__(_serve_effects, (str(model), threads, niceness, estimator), "effects process")
 
     def predict(self, history, effects: bool = True, prior=None) -> Prediction:
@@ -203,7 +206,7 @@ class PriorProcess(_Child):
     """``prior(history)`` like :meth:`Predictor.rollout_prior`, for a head reading ``guesses`` guesses
     rolled out at ``steps`` ORCA steps a frame, computed in a child process (no model loaded there)."""
 
-    def __init__(self, guesses: int, steps: int, threads: int = 1, niceness: int = 19):
+    def __init__(self, guesses: int, steps: int, threads: int = 1, niceness: int = LOWEST_NICENESS):
         super().__init__(_serve_prior, (int(guesses), int(steps), threads, niceness), "prior process")
 
     def prior(self, history) -> np.ndarray:

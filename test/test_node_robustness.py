@@ -15,7 +15,7 @@ from sensor_msgs.msg import PointCloud2, PointField
 
 from causal_predict_ros.io import table
 from causal_predict_ros.nodes.common import to_sec
-from causal_predict_ros.tracking.effects_process import EFFECTS_NAME, HEAD_NICENESS, LOWEST_NICENESS, PRIOR_NAME
+from causal_predict_ros.tracking.effects_process import EFFECTS_NAME, LOWEST_NICENESS, PRIOR_NAME
 from ros_probe import ENV, NodeProcess, child_named, diagnostic, tracks_cloud
 
 CROWD_IDS = np.arange(1, 13)
@@ -216,13 +216,13 @@ def test_sigint_in_the_middle_of_a_pass_shuts_down_without_errors(probe, estimat
     pred = NodeProcess("predictor_node", ENV, use_sim_time=True, effect_estimator=estimator)
     try:
         probe.wait_until(lambda: len(probe.messages("/crowd/causal_effects")) >= 3, "effects of the dense crowd")
-        # Each child at its priority: the removal pass at the lowest; the head one step up, ahead of the
-        # prior's long pass at the lowest (relative to this process's own, as os.nice is).
-        want = {EFFECTS_NAME: LOWEST_NICENESS} if estimator == "removal" else \
-            {EFFECTS_NAME: HEAD_NICENESS, PRIOR_NAME: LOWEST_NICENESS}
-        own = os.getpriority(os.PRIO_PROCESS, 0)
-        got = {name: os.getpriority(os.PRIO_PROCESS, child_named(pred.proc.pid, name)) for name in want}
-        assert got == {name: min(19, own + n) for name, n in want.items()}, got
+        # Each child at the lowest nice level (relative to this process's, as os.nice is), the prior's
+        # long pass under SCHED_IDLE too, behind the effect head's short one.
+        children = [EFFECTS_NAME] if estimator == "removal" else [EFFECTS_NAME, PRIOR_NAME]
+        nice = min(19, os.getpriority(os.PRIO_PROCESS, 0) + LOWEST_NICENESS)
+        got = {name: (os.getpriority(os.PRIO_PROCESS, pid), os.sched_getscheduler(pid))
+               for name in children for pid in [child_named(pred.proc.pid, name)]}
+        assert got == {name: (nice, os.SCHED_IDLE if name == PRIOR_NAME else os.SCHED_OTHER) for name in children}, got
         child = child_named(pred.proc.pid, busy)
         probe.wait_until(lambda: _computing(child), f"a pass in {busy}")
         pred.proc.send_signal(signal.SIGINT)

@@ -52,7 +52,7 @@ from ..errors import CausalPredictError, ConfigError, FrameError, ParameterError
 from ..evaluation.latency import latency_percentiles
 from ..io import crowd as tables
 from ..io import table
-from ..tracking.effects_process import HEAD_NICENESS, LOWEST_NICENESS, EffectsProcess, PriorProcess
+from ..tracking.effects_process import EffectsProcess, PriorProcess
 from ..tracking.history import MAX_COORDINATE, StaleFrame, TrackHistory
 from ..tracking.online import Limits, OnlinePredictor
 from ..tracking.prior_cache import PriorCache
@@ -101,12 +101,7 @@ class PredictorNode(Node):
         # in the demo: 22 -> 44 ms, docs/notebook/2026-12-15-effect-head.md.)
         cfg = predictor.model.cfg
         stale_prior = effects and predictor.estimator == "head" and cfg.effect_prior > 0
-        # With a prior process beside it, the effects process runs only the head, a short pass every frame,
-        # while the prior's pass takes a second or more: at the same lowest priority the two split what CPU
-        # is left; one step up, the head goes first (dense-crowd demo: effects with 77-98% of frames ->
-        # 92-99%, docs/notebook/2026-12-21-head-trade.md).
-        self.effects_process = EffectsProcess(resolve_model(model), threads, estimator=predictor.estimator,
-                                              niceness=HEAD_NICENESS if stale_prior else LOWEST_NICENESS) \
+        self.effects_process = EffectsProcess(resolve_model(model), threads, estimator=predictor.estimator) \
             if effects else None
         self.prior_process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps, threads) if stale_prior else None
         self.priors = PriorCache() if stale_prior else None

@@ -31,7 +31,6 @@ if TYPE_CHECKING:       # not at run time: the prior process's child needs no mo
 
 EFFECTS_NAME, PRIOR_NAME = "cp-effects", "cp-prior"     # the children's process names
 LOWEST_NICENESS = 19    # a child's pass takes only the CPU the node and everything else leave
-HEAD_NICENESS = 10      # the effect head's short pass, ahead of the prior's long one (still far behind the node)
 
 
 def _child_setup(threads: int, name: str) -> None:
@@ -53,14 +52,27 @@ def _set_process_name(name: str) -> None:
         pass
 
 
-def _answer(conn, compute, niceness: int) -> None:
-    """Serve requests, at the lower priority ``niceness``, until the parent closes the pipe: each one's
-    ``compute(request)``, or the traceback of what it raised (the parent logs it and goes on). What the
-    child loaded before (its model, the rollout prior's numba code) it loaded at its parent's priority:
-    compiled at the lowest one beside a busy node, the rollout took longer than the hostile-input test's
-    12 s stream and its warm-up (no prior at all), and a child stopped before it finished left numba
-    nothing to cache for the next start."""
+def _lower_priority(niceness: int, idle: bool) -> None:
+    """This thread, the one that computes, at nice ``niceness`` (on Linux a thread's own, not the
+    process's); with ``idle``, under SCHED_IDLE as well, below every nice level (where the system has
+    it): the prior's second-long pass then yields to the effect head's short one, which at the same
+    nice 19 shared with it what CPU the node left (docs/notebook/2026-12-21-head-trade.md)."""
     os.nice(niceness)
+    if idle and hasattr(os, "SCHED_IDLE"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        except OSError:
+            pass
+
+
+def _answer(conn, compute, niceness: int, idle: bool = False) -> None:
+    """Serve requests, at the lower priority ``niceness`` (and ``idle``: _lower_priority), until the
+    parent closes the pipe: each one's ``compute(request)``, or the traceback of what it raised (the
+    parent logs it and goes on). What the child loaded before (its model, the rollout prior's numba
+    code) it loaded at its parent's priority: compiled at the lowest one beside a busy node, the rollout
+    took longer than the hostile-input test's 12 s stream and its warm-up (no prior at all), and a child
+    stopped before it finished left numba nothing to cache for the next start."""
+    _lower_priority(niceness, idle)
     gc.freeze()             # what the child loaded lives as long as it does: no full collection walks it
     conn.send("ready")
     while True:
@@ -102,7 +114,7 @@ def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn
     _answer(conn, compute, niceness)
 
 
-def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, conn) -> None:
+def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, idle: bool, conn) -> None:
     _child_setup(threads, PRIOR_NAME)
     from ..model.histories import check_history
     from ..sim.prior import prior_effects
@@ -114,7 +126,7 @@ def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, conn) ->
     except Exception:                                  # a bug: the parent gets its traceback
         conn.send(traceback.format_exc())
         return
-    _answer(conn, compute, niceness)
+    _answer(conn, compute, niceness, idle)
 
 
 class _Child:
@@ -185,9 +197,8 @@ class EffectsProcess(_Child):
     """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process."""
 
     def __init__(self, model, threads: int = 1, niceness: int = LOWEST_NICENESS, estimator: str = "model"):
-        """``niceness`` by default the lowest priority, 19: the pass takes only CPU the parent process
-        leaves (the node serves the head at HEAD_NICENESS, ahead of its prior process); ``estimator``: the
-        Predictor's (model/predictor.py)."""
+        """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves;
+        ``estimator``: the Predictor's (model/predictor.py)."""
         super().__init__(_serve_effects, (str(model), threads, niceness, estimator), "effects process")
 
     def predict(self, history, effects: bool = True, prior=None) -> Prediction:
@@ -206,8 +217,10 @@ class PriorProcess(_Child):
     """``prior(history)`` like :meth:`Predictor.rollout_prior`, for a head reading ``guesses`` guesses
     rolled out at ``steps`` ORCA steps a frame, computed in a child process (no model loaded there)."""
 
-    def __init__(self, guesses: int, steps: int, threads: int = 1, niceness: int = LOWEST_NICENESS):
-        super().__init__(_serve_prior, (int(guesses), int(steps), threads, niceness), "prior process")
+    def __init__(self, guesses: int, steps: int, threads: int = 1, niceness: int = LOWEST_NICENESS,
+                 idle: bool = True):
+        """``idle``: below the effects process as well (_lower_priority)."""
+        super().__init__(_serve_prior, (int(guesses), int(steps), threads, niceness, bool(idle)), "prior process")
 
     def prior(self, history) -> np.ndarray:
         return self._call(history)

@@ -97,7 +97,7 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     # most of a core on those ticks (docs/notebook/2026-12-20-clock-ticks.md).
     assert len(forecasts) >= 0.9 * len(tracks) and s["scored"] >= 2.5 * frames, (
         diag, unforecast[:5], unforecast[-5:], len(unforecast))
-    # Effects come from a child at the lowest priority, as the CPU allows: 356-357 a stream here, 0.8 for a
+    # Effects come from a child at a low priority, as the CPU allows: 356-357 a stream here, 0.8 for a
     # loaded machine.
     assert len(probe.messages("/crowd/causal_effects")) >= 0.8 * len(forecasts), diag
     # The node's path, replayed: the bag's frames, forecast offline at the stamps it forecast. (Which frames

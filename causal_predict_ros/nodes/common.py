@@ -128,6 +128,7 @@ def main_for(node_class, args=None) -> int:
         # does. Left to the collector, each full collection walks all of it, a quarter of a second or more
         # holding the interpreter lock, in which no forecast moves (docs/interfaces.md); frozen, a full
         # collection walks only what came later.
+        gc.collect()
         gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)

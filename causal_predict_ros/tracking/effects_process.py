@@ -53,16 +53,24 @@ def _set_process_name(name: str) -> None:
 
 
 def _lower_priority(niceness: int, idle: bool) -> None:
-    """This thread, the one that computes, at nice ``niceness`` (on Linux a thread's own, not the
-    process's); with ``idle``, under SCHED_IDLE as well, below every nice level (where the system has
-    it): the prior's second-long pass then yields to the effect head's short one, which at the same
-    nice 19 shared with it what CPU the node left (docs/notebook/2026-12-21-head-trade.md)."""
-    os.nice(niceness)
-    if idle and hasattr(os, "SCHED_IDLE"):
+    """Every thread of this process ``niceness`` steps lower (on Linux a nice value is a thread's, and
+    the warm-up may have started numba's or torch's workers); with ``idle``, under SCHED_IDLE as well,
+    below every nice level (where the system has it): the prior's second-long pass then yields to the
+    effect head's short one, which at the same nice 19 shared with it what CPU the node left
+    (docs/notebook/2026-12-21-head-trade.md). Threads started later inherit both. Where SCHED_IDLE is
+    refused, the nice level alone stays."""
+    try:
+        threads = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:                                    # not Linux: the process's nice value, one call
+        os.nice(niceness)
+        return
+    for tid in threads:
         try:
-            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-        except OSError:
-            pass
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + niceness))
+            if idle and hasattr(os, "SCHED_IDLE"):
+                os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
+        except OSError:                                # a thread that ended meanwhile, or a refusal
+            continue
 
 
 def _answer(conn, compute, niceness: int, idle: bool = False) -> None:
@@ -73,7 +81,8 @@ def _answer(conn, compute, niceness: int, idle: bool = False) -> None:
     took longer than the hostile-input test's 12 s stream and its warm-up (no prior at all), and a child
     stopped before it finished left numba nothing to cache for the next start."""
     _lower_priority(niceness, idle)
-    gc.freeze()             # what the child loaded lives as long as it does: no full collection walks it
+    gc.collect()            # what the child loaded lives as long as it does: frozen, no full collection
+    gc.freeze()             # walks it again
     conn.send("ready")
     while True:
         try:
@@ -197,8 +206,8 @@ class EffectsProcess(_Child):
     """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process."""
 
     def __init__(self, model, threads: int = 1, niceness: int = LOWEST_NICENESS, estimator: str = "model"):
-        """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves;
-        ``estimator``: the Predictor's (model/predictor.py)."""
+        """``niceness`` 19: the pass takes only CPU the parent process leaves (a prior process goes
+        lower still); ``estimator``: the Predictor's (model/predictor.py)."""
         super().__init__(_serve_effects, (str(model), threads, niceness, estimator), "effects process")
 
     def predict(self, history, effects: bool = True, prior=None) -> Prediction:

@@ -13,7 +13,7 @@ set -u
 pairs=${3:-3}
 rm -f /tmp/gcstats_*
 for _ in $(seq "$pairs"); do for tree in "$1" "$2"; do
-  (timeout 45 python3 -c "while True: pass" &); sleep 0.3
+  timeout 45 python3 -c "while True: pass" & busy=$!; sleep 0.3
   (cd "$tree" && PYTHONPATH="$tree" timeout 300 .venv/bin/python -m pytest -q -s test/test_node_robustness.py \
       -k hostile -p no:cacheprovider 2>&1) | grep -E "^hostile stream" | TREE="$tree" python3 -c "
 import ast, os, re, sys
@@ -24,6 +24,6 @@ source = re.search(r'at most (\d+) ms behind its schedule \(per two seconds (\[[
 latency = re.search(r\"'latency_p50_ms': '([\d.]+)', 'latency_p95_ms': '([\d.]+)'\", line).groups()
 print(os.environ['TREE'], count, 'min2s', min(per[i] + per[i + 1] for i in range(0, 12, 2)), per,
       'src', *source, 'lat', latency)"
-  pkill -f "while True: pass"; sleep 1
+  kill "$busy" 2>/dev/null; wait "$busy" 2>/dev/null; sleep 1
   for f in /tmp/gcstats_*; do [ -f "$f" ] && echo "   gc $(cat "$f")"; rm -f "$f"; done
 done; done

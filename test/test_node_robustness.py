@@ -216,15 +216,13 @@ def test_sigint_in_the_middle_of_a_pass_shuts_down_without_errors(probe, estimat
     pred = NodeProcess("predictor_node", ENV, use_sim_time=True, effect_estimator=estimator)
     try:
         probe.wait_until(lambda: len(probe.messages("/crowd/causal_effects")) >= 3, "effects of the dense crowd")
-        # Every thread of each child at the lowest nice level (relative to this process's), the prior's
-        # under SCHED_IDLE too, behind the effect head's short pass; the effects process keeps this
-        # process's policy.
+        # Every thread of each child at the lowest nice level (relative to this process's, as os.nice is),
+        # the workers its warm-up started included.
         children = [EFFECTS_NAME] if estimator == "removal" else [EFFECTS_NAME, PRIOR_NAME]
         nice = min(19, os.getpriority(os.PRIO_PROCESS, 0) + LOWEST_NICENESS)
-        want = {name: {(nice, os.SCHED_IDLE if name == PRIOR_NAME else os.sched_getscheduler(0))} for name in children}
-        got = {name: {(os.getpriority(os.PRIO_PROCESS, int(t)), os.sched_getscheduler(int(t)))
+        got = {name: {os.getpriority(os.PRIO_PROCESS, int(t))
                       for t in os.listdir(f"/proc/{child_named(pred.proc.pid, name)}/task")} for name in children}
-        assert got == want, got
+        assert got == {name: {nice} for name in children}, got
         child = child_named(pred.proc.pid, busy)
         probe.wait_until(lambda: _computing(child), f"a pass in {busy}")
         pred.proc.send_signal(signal.SIGINT)

@@ -52,13 +52,10 @@ def _set_process_name(name: str) -> None:
         pass
 
 
-def _lower_priority(niceness: int, idle: bool) -> None:
-    """Every thread of this process ``niceness`` steps lower (on Linux a nice value is a thread's, and
-    the warm-up may have started numba's or torch's workers); with ``idle``, under SCHED_IDLE as well,
-    below every nice level (where the system has it): the prior's second-long pass then yields to the
-    effect head's short one, which at the same nice 19 shared with it what CPU the node left
-    (docs/notebook/2026-12-21-head-trade.md). Threads started later inherit both. Where SCHED_IDLE is
-    refused, the nice level alone stays."""
+def _lower_priority(niceness: int) -> None:
+    """Every thread of this process ``niceness`` steps lower: on Linux a nice value is a thread's, and
+    the warm-up may have started numba's or torch's workers, which os.nice in this thread left at the
+    parent's. Threads started later inherit it."""
     try:
         threads = [int(t) for t in os.listdir("/proc/self/task")]
     except OSError:                                    # not Linux: the process's nice value, one call
@@ -67,20 +64,18 @@ def _lower_priority(niceness: int, idle: bool) -> None:
     for tid in threads:
         try:
             os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + niceness))
-            if idle and hasattr(os, "SCHED_IDLE"):
-                os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
-        except OSError:                                # a thread that ended meanwhile, or a refusal
+        except OSError:                                # a thread that ended meanwhile
             continue
 
 
-def _answer(conn, compute, niceness: int, idle: bool = False) -> None:
-    """Serve requests, at the lower priority ``niceness`` (and ``idle``: _lower_priority), until the
+def _answer(conn, compute, niceness: int) -> None:
+    """Serve requests, at the lower priority ``niceness`` (every thread: _lower_priority), until the
     parent closes the pipe: each one's ``compute(request)``, or the traceback of what it raised (the
     parent logs it and goes on). What the child loaded before (its model, the rollout prior's numba
     code) it loaded at its parent's priority: compiled at the lowest one beside a busy node, the rollout
     took longer than the hostile-input test's 12 s stream and its warm-up (no prior at all), and a child
     stopped before it finished left numba nothing to cache for the next start."""
-    _lower_priority(niceness, idle)
+    _lower_priority(niceness)
     gc.collect()            # what the child loaded lives as long as it does: frozen, no full collection
     gc.freeze()             # walks it again
     conn.send("ready")
@@ -123,7 +118,7 @@ def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn
     _answer(conn, compute, niceness)
 
 
-def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, idle: bool, conn) -> None:
+def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, conn) -> None:
     _child_setup(threads, PRIOR_NAME)
     from ..model.histories import check_history
     from ..sim.prior import prior_effects
@@ -135,7 +130,7 @@ def _serve_prior(guesses: int, steps: int, threads: int, niceness: int, idle: bo
     except Exception:                                  # a bug: the parent gets its traceback
         conn.send(traceback.format_exc())
         return
-    _answer(conn, compute, niceness, idle)
+    _answer(conn, compute, niceness)
 
 
 class _Child:
@@ -206,8 +201,8 @@ class EffectsProcess(_Child):
     """``predict(history)`` like :meth:`Predictor.predict` with effects, computed in a child process."""
 
     def __init__(self, model, threads: int = 1, niceness: int = LOWEST_NICENESS, estimator: str = "model"):
-        """``niceness`` 19: the pass takes only CPU the parent process leaves (a prior process goes
-        lower still); ``estimator``: the Predictor's (model/predictor.py)."""
+        """``niceness`` 19, the lowest priority: the pass takes only CPU the parent process leaves;
+        ``estimator``: the Predictor's (model/predictor.py)."""
         super().__init__(_serve_effects, (str(model), threads, niceness, estimator), "effects process")
 
     def predict(self, history, effects: bool = True, prior=None) -> Prediction:
@@ -226,10 +221,8 @@ class PriorProcess(_Child):
     """``prior(history)`` like :meth:`Predictor.rollout_prior`, for a head reading ``guesses`` guesses
     rolled out at ``steps`` ORCA steps a frame, computed in a child process (no model loaded there)."""
 
-    def __init__(self, guesses: int, steps: int, threads: int = 1, niceness: int = LOWEST_NICENESS,
-                 idle: bool = True):
-        """``idle``: below the effects process as well (_lower_priority)."""
-        super().__init__(_serve_prior, (int(guesses), int(steps), threads, niceness, bool(idle)), "prior process")
+    def __init__(self, guesses: int, steps: int, threads: int = 1, niceness: int = LOWEST_NICENESS):
+        super().__init__(_serve_prior, (int(guesses), int(steps), threads, niceness), "prior process")
 
     def prior(self, history) -> np.ndarray:
         return self._call(history)

@@ -226,23 +226,22 @@ class PredictorNode(Node):
         which computes its own; once there is one but it is too old (a slow or restarted prior process),
         no effects for this frame: the whole pass would hold the effects process as long as a prior
         takes, and the frames behind it would go without."""
-        assert self.priors is not None
-        used: list = []
-        prior = self.priors.lookup(window.stamp, window.ids, window.resets)
-        if prior is None and self.priors.holds(window.resets):
-            self.prior_too_old += 1
-            return
+        priors = self.priors
+        assert priors is not None
+        published: list = []        # the age of the prior the effects were published from (None: none)
 
-        def stage():
-            if prior is None:
-                self.without_prior += 1
-            else:
-                used.append(prior.age)
+        def stage():                # all of it inside run_stage, so a bug here is logged, not fatal
+            prior = priors.lookup(window.stamp, window.ids, window.resets)
+            if prior is None and priors.holds(window.resets):
+                self.prior_too_old += 1
+                return
+            self.without_prior += prior is None
             self.publish_effects(self.online.effects_of(window, forecast, encoded, prior), header)
-        if self.run_stage("effects", stage):
+            published.append(None if prior is None else prior.age)
+        if self.run_stage("effects", stage) and published:
             self.with_effects += 1
             self.effects_latency.append(time.perf_counter() - arrival)
-            self.prior_age.extend(used)
+            self.prior_age.extend(age for age in published if age is not None)
 
     def prior_work(self) -> None:
         assert self.prior_process is not None and self.priors is not None

@@ -15,25 +15,15 @@ import json
 from pathlib import Path
 
 import numpy as np
-from scorecard_table import TARGETS
+from scorecard_table import TARGETS, meets_all, rows, scores
 
 SEEDS = (77, 91, 93, 101, 111, 121, 131, 141, 151, 161)
 NAMES = [t[0] for t in TARGETS]
-LIMITS = np.array([t[3] for t in TARGETS])
-AT_LEAST = np.array([t[4] for t in TARGETS])
 
 
-def scores(folder: Path, tag: str) -> np.ndarray:
-    rows = []
-    for s in SEEDS:
-        record = json.loads((folder / f"s{s}_{s + 1}_{tag}.json").read_text())
-        entry = next(iter(record["models"].values()))
-        rows.append([entry[test_set][key] for _, test_set, key, _, _ in TARGETS])
-    return np.array(rows)
-
-
-def meets(x: np.ndarray) -> np.ndarray:
-    return np.where(AT_LEAST, x >= LIMITS, x <= LIMITS).all(-1)
+def ten_sets(folder: Path, tag: str) -> np.ndarray:
+    return np.array([scores(*rows(json.loads((folder / f"s{s}_{s + 1}_{tag}.json").read_text()), None))
+                     for s in SEEDS])
 
 
 def main() -> None:
@@ -45,7 +35,7 @@ def main() -> None:
     for spec in args.models:
         name, rest = spec.split("=", 1)
         folder, tag = rest.rsplit(":", 1)
-        models[name] = scores(Path(folder), tag)
+        models[name] = ten_sets(Path(folder), tag)
     first = next(iter(models.values()))
     spread = np.cov((first - first.mean(0)).T)
     draws = np.random.default_rng(0).multivariate_normal(np.zeros(len(NAMES)), spread, args.draws)
@@ -54,7 +44,7 @@ def main() -> None:
     for name, v in models.items():
         mean = v.mean(0)
         print(f"| {name} | " + " | ".join(f"{m:.4f}" for m in mean)
-              + f" | {int(meets(v).sum())} of {len(SEEDS)} | {meets(mean + draws).mean():.2f} |")
+              + f" | {int(meets_all(v).sum())} of {len(SEEDS)} | {meets_all(mean + draws).mean():.2f} |")
 
 
 if __name__ == "__main__":

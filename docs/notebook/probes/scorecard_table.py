@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import sys
 
+import numpy as np
+
 # Issue 14's targets, the one list the probes check: (label, test set, record key, limit, a lower bound).
 TARGETS = (("AUC", "open_area", "auc", 0.95, True), ("Spearman", "open_area", "spearman", 0.7, True),
            ("ACE-NC", "open_area", "ace_nc", 0.03, False), ("ACE-DC", "open_area", "dc_vs_zero", 0.5, False),
@@ -26,9 +28,20 @@ def rows(record: dict, key: str | None) -> tuple[dict, dict]:
     return entry["open_area"], entry["density"]
 
 
-def meets(o: dict, d: dict) -> bool:
+def scores(o: dict, d: dict) -> list[float]:
+    """The open-area (``o``) and density (``d``) results in TARGETS' order."""
     sets = {"open_area": o, "density": d}
-    return all(sets[s][k] >= limit if lower else sets[s][k] <= limit for _, s, k, limit, lower in TARGETS)
+    return [sets[s][k] for _, s, k, _, _ in TARGETS]
+
+
+def meets_all(x: np.ndarray) -> np.ndarray:
+    """Whether scores (..., len(TARGETS)) meet every target."""
+    limits, lower = np.array([t[3] for t in TARGETS]), np.array([t[4] for t in TARGETS])
+    return np.where(lower, x >= limits, x <= limits).all(-1)
+
+
+def meets(o: dict, d: dict) -> bool:
+    return bool(meets_all(np.array(scores(o, d))))
 
 
 def main(argv: list[str]) -> None:

@@ -50,3 +50,45 @@ def test_causal_links_join_each_causal_neighbour_to_its_agent():
     assert len(m.colors) == 6 and m.colors[2].r > m.colors[0].r > m.colors[4].r
     assert PredictorNode.link_markers_of(node, SimpleNamespace(positions=positions, effects=effects * 0),
                                          Header(frame_id="map"))[0].action == Marker.DELETE
+
+
+class _Publisher:
+    """A publisher's two calls the nodes make, with a settable count of matched subscribers."""
+
+    def __init__(self, subscribers: int):
+        self.subscribers, self.sent = subscribers, []
+
+    def get_subscription_count(self) -> int:
+        return self.subscribers
+
+    def publish(self, msg) -> None:
+        self.sent.append(msg)
+
+
+def test_markers_are_built_and_published_only_while_someone_subscribes():
+    import threading
+    from functools import partial
+
+    from visualization_msgs.msg import MarkerArray
+
+    from causal_predict_ros.nodes.predictor_node import PredictorNode
+    node = SimpleNamespace(closing=threading.Event(), forecast_pub=_Publisher(1), effects_pub=_Publisher(1),
+                           markers_pub=_Publisher(0), forecast_markers=MarkerIds("forecasts"),
+                           link_markers=MarkerIds("causal_links"))
+    node.forecast_markers_of = partial(PredictorNode.forecast_markers_of, node)
+    node.link_markers_of = partial(PredictorNode.link_markers_of, node)
+    result = SimpleNamespace(ids=np.array([3, 5]), positions=np.array([[0.0, 0.0], [1.0, 0.0]]),
+                             forecasts=np.ones((2, 12, 2)), effects=np.array([[np.nan, 0.4], [0.0, np.nan]]),
+                             category=np.zeros((2, 2), np.uint8))
+    header = Header(frame_id="map")
+    PredictorNode.publish_forecasts(node, result, header)
+    PredictorNode.publish_effects(node, result, header)
+    # The data topics always; no markers, and no marker id remembered, with nobody subscribed.
+    assert len(node.forecast_pub.sent) == 1 and len(node.effects_pub.sent) == 1
+    assert node.markers_pub.sent == [] and node.forecast_markers.live == set() == node.link_markers.live
+    node.markers_pub.subscribers = 1
+    PredictorNode.publish_forecasts(node, result, header)
+    PredictorNode.publish_effects(node, result, header)
+    forecasts, links = node.markers_pub.sent
+    assert isinstance(forecasts, MarkerArray) and {m.id for m in forecasts.markers} == {3, 5}
+    assert [(m.ns, len(m.points)) for m in links.markers] == [("causal_links", 2)]

@@ -270,14 +270,14 @@ class PredictorNode(Node):
             return
         self.forecast_pub.publish(common.cloud(table.FORECASTS, tables.forecast_columns(result.ids, result.forecasts),
                                                header))
-        self.markers_pub.publish(MarkerArray(markers=self.forecast_markers_of(result, header)))
+        common.publish_if_heard(self.markers_pub, lambda: MarkerArray(markers=self.forecast_markers_of(result, header)))
 
     def publish_effects(self, result, header: Header) -> None:
         if self.closing.is_set():
             return
         columns = tables.effect_columns(result.ids, result.positions, result.effects, result.category)
         self.effects_pub.publish(common.cloud(table.EFFECTS, columns, header))
-        self.markers_pub.publish(MarkerArray(markers=self.link_markers_of(result, header)))
+        common.publish_if_heard(self.markers_pub, lambda: MarkerArray(markers=self.link_markers_of(result, header)))
 
     def forecast_markers_of(self, result, header: Header) -> list[Marker]:
         has = np.isfinite(result.forecasts).all((-1, -2))

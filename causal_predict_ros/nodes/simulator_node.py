@@ -94,7 +94,7 @@ class SimulatorNode(Node):
             due = self.ground_truth and self.ticks % self.gt_every == 0
             snapshot = self.crowd.snapshot() if due else None
         self.tracks_pub.publish(common.cloud(table.TRACKS, tables.tracks_columns(ids, pos, vel), header))
-        self.markers_pub.publish(self.markers(header, ids, pos))
+        common.publish_if_heard(self.markers_pub, lambda: self.markers(header, ids, pos))
         self.ticks += 1
         if snapshot is not None:
             if self.labelling is not None and not self.labelling.done():

@@ -36,6 +36,7 @@ import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from causal_predict_ros.io import crowd as tables  # noqa: E402
 from causal_predict_ros.io import table  # noqa: E402
@@ -181,7 +182,10 @@ def latency_run(harness: Harness, model: str, n: int, effects: bool, seconds: fl
         pred.wait(30)
 
 
-def soak(model: str, seconds: float, every: float = 10.0) -> dict:
+def soak(harness: Harness, model: str, seconds: float, every: float = 10.0) -> dict:
+    # The nodes compute ground truth and markers only for a subscriber: listen, so that the soak runs them.
+    for topic, kind in (("/crowd/causal_effects_gt", PointCloud2), ("/crowd/markers", MarkerArray)):
+        harness.node.create_subscription(kind, topic, lambda _: None, 10)
     sim, pred = node("simulator_node", scenario="open_area"), node("predictor_node", model=model)
     samples = []
     try:
@@ -228,7 +232,7 @@ def main() -> None:
     result = {"machine": machine(), "input_rate_hz": 10.0, "model": args.model, "torch_threads": args.threads,
               "latency": rows}
     if args.soak > 0:
-        result["soak"] = soak(args.model, args.soak)
+        result["soak"] = soak(harness, args.model, args.soak)
         print(json.dumps(result["soak"]), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")

@@ -88,6 +88,20 @@ def test_simulator_and_predictor_contracts_stamps_rates_and_restart(probe):
         assert sim.stop() == 0 and pred.stop() == 0          # clean shutdown on SIGTERM
 
 
+def test_simulator_computes_ground_truth_only_while_it_has_a_subscriber(probe):
+    # In a namespace of its own, so that no other test's subscription to the ground truth counts.
+    probe.listen("/quiet/diagnostics", DiagnosticArray)
+    sim = NodeProcess("simulator_node", ENV, remap={"__ns": "/quiet"}, rate_hz=10.0, seed=5, warmup=5.0)
+    status = lambda: diagnostic(probe, "simulator_node", "/quiet/diagnostics") or {}  # noqa: E731
+    try:
+        probe.wait_until(lambda: int(status().get("ground_truth_unheard", 0)) >= 5, "ground truth due, unheard")
+        assert status()["ground_truth_published"] == "0"
+        probe.listen("/quiet/crowd/causal_effects_gt", PointCloud2)
+        probe.wait_until(lambda: len(probe.messages("/quiet/crowd/causal_effects_gt")) >= 2, "ground truth, heard")
+    finally:
+        assert sim.stop() == 0
+
+
 def _walkers(t, n=4):
     return np.arange(1, n + 1), np.stack([np.arange(n) * 2.0 + t, np.full(n, 0.5 * t)], -1)
 

@@ -6,7 +6,10 @@ times faster than real time and publishes ``/clock``, and every stamp is that si
 rest of the stack with ``use_sim_time``). Otherwise ticks follow the node's clock. With
 ``ground_truth``, every 0.4 s of simulated time a worker thread re-simulates the crowd once per agent
 removed from the present state and publishes ``/crowd/causal_effects_gt`` with the tick's stamp; if
-the previous labelling is still running the request is skipped and counted.
+the previous labelling is still running the request is skipped and counted. The ground truth is most
+of the node's CPU (the dense crowd alone: 62% of a core with it, 14% without,
+docs/notebook/2026-12-21-idle-markers.md), so it is computed only while the topic has a subscriber,
+and markers only while ``/crowd/markers`` has one (common.publish_if_heard).
 """
 from __future__ import annotations
 
@@ -62,7 +65,7 @@ class SimulatorNode(Node):
         self.labelling = None
         self.sim_time = None
         self.gt_every = max(1, int(round(GT_PERIOD / self.crowd.tick)))   # ticks of simulated time
-        self.ticks = self.gt_published = self.gt_skipped = 0
+        self.ticks = self.gt_published = self.gt_skipped = self.gt_unheard = 0
         self.gt_seconds = 0.0
         period = 1.0 / self.rate_hz
         if self.publish_clock:
@@ -92,6 +95,8 @@ class SimulatorNode(Node):
                 self.clock_pub.publish(ClockMsg(clock=header.stamp))
             ids, pos, vel = self.crowd.tracks()
             due = self.ground_truth and self.ticks % self.gt_every == 0
+            if due and self.gt_pub.get_subscription_count() == 0:
+                due, self.gt_unheard = False, self.gt_unheard + 1
             snapshot = self.crowd.snapshot() if due else None
         self.tracks_pub.publish(common.cloud(table.TRACKS, tables.tracks_columns(ids, pos, vel), header))
         common.publish_if_heard(self.markers_pub, lambda: self.markers(header, ids, pos))
@@ -132,6 +137,7 @@ class SimulatorNode(Node):
     def on_diagnostics(self) -> None:
         values = {"ticks": self.ticks, "agents": int(self.crowd.present.sum()), "replaced": self.crowd.replaced,
                   "ground_truth_published": self.gt_published, "ground_truth_skipped": self.gt_skipped,
+                  "ground_truth_unheard": self.gt_unheard,
                   "ground_truth_last_ms": round(self.gt_seconds * 1000, 1)}
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name="simulator_node", hardware_id="crowd",
                                   message=f"{self.scenario}, {values['agents']} agents",

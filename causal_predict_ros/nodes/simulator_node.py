@@ -7,7 +7,7 @@ rest of the stack with ``use_sim_time``). Otherwise ticks follow the node's cloc
 ``ground_truth``, every 0.4 s of simulated time a worker thread re-simulates the crowd once per agent
 removed from the present state and publishes ``/crowd/causal_effects_gt`` with the tick's stamp; if
 the previous labelling is still running the request is skipped and counted. The ground truth is most
-of the node's CPU (the dense crowd alone: 62% of a core with it, 14% without,
+of the node's CPU (the dense crowd alone: 63% of a core with it, 13% without,
 docs/notebook/2026-12-21-idle-markers.md), so it is computed only while the topic has a subscriber,
 and markers only while ``/crowd/markers`` has one (common.publish_if_heard).
 """
@@ -95,6 +95,7 @@ class SimulatorNode(Node):
                 self.clock_pub.publish(ClockMsg(clock=header.stamp))
             ids, pos, vel = self.crowd.tracks()
             due = self.ground_truth and self.ticks % self.gt_every == 0
+            # Not publish_if_heard: the matrix is computed in the labeller thread, after this tick.
             if due and self.gt_pub.get_subscription_count() == 0:
                 due, self.gt_unheard = False, self.gt_unheard + 1
             snapshot = self.crowd.snapshot() if due else None

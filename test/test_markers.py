@@ -1,4 +1,7 @@
-"""Marker bookkeeping: stable ids, and a DELETE for every id that vanished; the causal-link markers."""
+"""Marker bookkeeping: stable ids, and a DELETE for every id that vanished; the causal-link markers;
+markers only for a subscriber."""
+import threading
+from functools import partial
 from types import SimpleNamespace
 
 import numpy as np
@@ -7,7 +10,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from std_msgs.msg import Header  # noqa: E402
-from visualization_msgs.msg import Marker  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from causal_predict_ros.nodes.common import MarkerIds, effect_color, marker  # noqa: E402
 
@@ -66,11 +69,6 @@ class _Publisher:
 
 
 def test_markers_are_built_and_published_only_while_someone_subscribes():
-    import threading
-    from functools import partial
-
-    from visualization_msgs.msg import MarkerArray
-
     from causal_predict_ros.nodes.predictor_node import PredictorNode
     node = SimpleNamespace(closing=threading.Event(), forecast_pub=_Publisher(1), effects_pub=_Publisher(1),
                            markers_pub=_Publisher(0), forecast_markers=MarkerIds("forecasts"),

@@ -93,8 +93,8 @@ def point(x, y, z=0.0) -> Point:
 
 def publish_if_heard(publisher, build) -> bool:
     """Publish ``build()`` only where the topic has a subscriber. For display messages: the markers of a
-    dense crowd are hundreds of small messages to build and convert every frame: 10-14% of a core in
-    the predictor node, with nobody drawing them (docs/notebook/2026-12-21-idle-markers.md).
+    dense crowd are hundreds of small messages to build and convert every frame: 6-14% of a core in
+    the predictor node (the host's speed moves it), with nobody drawing them (docs/notebook/2026-12-21-idle-markers.md).
     Their ids are remembered only when published (MarkerIds), so when publishing resumes the first
     message deletes the markers whose agents left meanwhile, for a display that kept them."""
     if publisher.get_subscription_count() == 0:

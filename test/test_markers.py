@@ -1,5 +1,5 @@
 """Marker bookkeeping: stable ids, and a DELETE for every id that vanished; the causal-link markers;
-markers only for a subscriber."""
+markers (and the simulator's ground truth) only for a subscriber."""
 import threading
 from functools import partial
 from types import SimpleNamespace
@@ -90,3 +90,25 @@ def test_markers_are_built_and_published_only_while_someone_subscribes():
     forecasts, links = node.markers_pub.sent
     assert isinstance(forecasts, MarkerArray) and {m.id for m in forecasts.markers} == {3, 5}
     assert [(m.ns, len(m.points)) for m in links.markers] == [("causal_links", 2)]
+
+
+def test_the_simulator_builds_markers_and_ground_truth_only_for_a_subscriber():
+    from causal_predict_ros.nodes.simulator_node import SimulatorNode
+    from causal_predict_ros.sim.live import LiveCrowd
+    submitted = []
+    node = SimpleNamespace(lock=threading.Lock(), crowd=LiveCrowd("open_area", 0, tick=0.4), publish_clock=False,
+                           now=lambda: 1.0, frame_id="map", clock_pub=None, ground_truth=True, ticks=0, gt_every=1,
+                           gt_unheard=0, gt_skipped=0, labelling=None, tracks_pub=_Publisher(1),
+                           markers_pub=_Publisher(0), gt_pub=_Publisher(0), track_markers=MarkerIds("tracks"),
+                           labeller=SimpleNamespace(submit=lambda *args: submitted.append(args)),
+                           publish_ground_truth=None)
+    node.markers = partial(SimulatorNode.markers, node)
+    SimulatorNode.on_tick(node)
+    # Tracks always; no markers, no marker id remembered, no ground truth started, one counted unheard.
+    assert len(node.tracks_pub.sent) == 1 and node.markers_pub.sent == [] and node.track_markers.live == set()
+    assert submitted == [] and node.gt_unheard == 1
+    node.markers_pub.subscribers = node.gt_pub.subscribers = 1
+    SimulatorNode.on_tick(node)
+    (markers,) = node.markers_pub.sent
+    assert {m.ns for m in markers.markers} == {"tracks"} and len(node.track_markers.live) > 0
+    assert len(submitted) == 1 and node.gt_unheard == 1

@@ -91,16 +91,20 @@ def point(x, y, z=0.0) -> Point:
     return Point(x=float(x), y=float(y), z=float(z))
 
 
-def publish_if_heard(publisher, build) -> bool:
-    """Publish ``build()`` only where the topic has a subscriber. For display messages: the markers of a
-    dense crowd are hundreds of small messages to build and convert every frame: 6-14% of a core in
-    the predictor node (the host's speed moves it), with nobody drawing them (docs/notebook/2026-12-21-idle-markers.md).
+def heard(publisher) -> bool:
+    """Whether the topic has a subscriber: an output that costs more than it is worth unread is made only
+    then (a query of the middleware's matched readers, 1.6-2.2 us: docs/notebook/2026-12-21-idle-markers.md)."""
+    return publisher.get_subscription_count() > 0
+
+
+def publish_if_heard(publisher, build) -> None:
+    """Build and publish ``build()`` only where the topic has a subscriber (``heard``). For display
+    messages: the markers of a dense crowd, hundreds of small messages to build and convert every
+    frame, took 6-14% of a core in the predictor node with nobody drawing them (the notebook above).
     Their ids are remembered only when published (MarkerIds), so when publishing resumes the first
     message deletes the markers whose agents left meanwhile, for a display that kept them."""
-    if publisher.get_subscription_count() == 0:
-        return False
-    publisher.publish(build())
-    return True
+    if heard(publisher):
+        publisher.publish(build())
 
 
 class MarkerIds:

@@ -228,7 +228,7 @@ class PredictorNode(Node):
         takes, and the frames behind it would go without."""
         priors = self.priors
         assert priors is not None
-        published: list = []        # the age of the prior the effects were published from (None: none)
+        published: list = []        # once published: the prior the effects came from (None: the whole pass)
 
         def stage():                # all of it inside run_stage, so a bug here is logged, not fatal
             prior = priors.lookup(window.stamp, window.ids, window.resets)
@@ -237,11 +237,12 @@ class PredictorNode(Node):
                 return
             self.without_prior += prior is None
             self.publish_effects(self.online.effects_of(window, forecast, encoded, prior), header)
-            published.append(None if prior is None else prior.age)
+            published.append(prior)
         if self.run_stage("effects", stage) and published:
             self.with_effects += 1
             self.effects_latency.append(time.perf_counter() - arrival)
-            self.prior_age.extend(age for age in published if age is not None)
+            if published[0] is not None:
+                self.prior_age.append(published[0].age)
 
     def prior_work(self) -> None:
         assert self.prior_process is not None and self.priors is not None

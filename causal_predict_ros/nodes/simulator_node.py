@@ -96,7 +96,7 @@ class SimulatorNode(Node):
             ids, pos, vel = self.crowd.tracks()
             due = self.ground_truth and self.ticks % self.gt_every == 0
             # Not publish_if_heard: the matrix is computed in the labeller thread, after this tick.
-            if due and self.gt_pub.get_subscription_count() == 0:
+            if due and not common.heard(self.gt_pub):
                 due, self.gt_unheard = False, self.gt_unheard + 1
             snapshot = self.crowd.snapshot() if due else None
         self.tracks_pub.publish(common.cloud(table.TRACKS, tables.tracks_columns(ids, pos, vel), header))

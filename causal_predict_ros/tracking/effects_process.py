@@ -30,7 +30,7 @@ if TYPE_CHECKING:       # not at run time: the prior process's child needs no mo
     from ..model.predictor import Prediction
 
 EFFECTS_NAME, PRIOR_NAME = "cp-effects", "cp-prior"     # the children's process names
-LOWEST_NICENESS = 19    # a child's pass takes only the CPU the node and everything else leave
+LOWEST_NICENESS = 19    # Linux's lowest priority: a child's pass takes only the CPU everything else leaves
 
 
 def _child_setup(threads: int, name: str) -> None:
@@ -63,7 +63,8 @@ def _lower_priority(niceness: int) -> None:
         return
     for tid in threads:
         try:
-            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + niceness))
+            os.setpriority(os.PRIO_PROCESS, tid,
+                           min(LOWEST_NICENESS, os.getpriority(os.PRIO_PROCESS, tid) + niceness))
         except OSError:                                # a thread that ended meanwhile
             continue
 

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Probe: issue 14's scorecard of the default model on fresh pairs of present-removal test sets, one pair per
+# seed S (open area: 400 scenes, seed S; density: 150 scenes, seed S+1), the sets deleted once scored.
+#
+#     bash docs/notebook/probes/fresh_pairs.sh OUT_DIR SEED [SEED ...]
+#
+# Writes OUT_DIR/s{S}_{S+1}_QR.json (tools/effect_targets.py's record) and skips seeds already there;
+# tabulate with scorecard_table.py.
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+OUTD=$1; shift; mkdir -p "$OUTD"
+for S in "$@"; do
+  D=$((S + 1)); W=$(mktemp -d)
+  if [ ! -f "$OUTD/s${S}_${D}_QR.json" ]; then
+    .venv/bin/python -m causal_predict_ros sim generate --scenario open_area --scenes 400 --seed "$S" \
+      --removal present --out "$W/open" --workers 1 --quiet
+    .venv/bin/python -m causal_predict_ros sim generate --scenario density --scenes 150 --seed "$D" \
+      --removal present --out "$W/dens" --workers 1 --quiet
+    .venv/bin/python tools/effect_targets.py --models synthetic_effect_head --open-area "$W/open" \
+      --density "$W/dens" --threads 1 --out "$W/r.json" > /dev/null
+    cp "$W/r.json" "$OUTD/s${S}_${D}_QR.json"
+    echo "$S done $(date +%T)"
+  fi
+  rm -rf "$W"
+done

@@ -4,13 +4,13 @@
 #
 #     bash docs/notebook/probes/fresh_pairs.sh OUT_DIR SEED [SEED ...]
 #
-# Writes OUT_DIR/s{S}_{S+1}_QR.json (tools/effect_targets.py's record) and skips seeds already there;
-# tabulate with scorecard_table.py.
+# Writes OUT_DIR/s{S}_{S+1}_QR.json (tools/effect_targets.py's record, which names the sets it read:
+# /tmp/fresh/S/open and /tmp/fresh/S/dens) and skips seeds already there; tabulate with scorecard_table.py.
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 OUTD=$1; shift; mkdir -p "$OUTD"
 for S in "$@"; do
-  D=$((S + 1)); W=$(mktemp -d)
+  D=$((S + 1)); W=/tmp/fresh/$S; mkdir -p "$W"
   if [ ! -f "$OUTD/s${S}_${D}_QR.json" ]; then
     .venv/bin/python -m causal_predict_ros sim generate --scenario open_area --scenes 400 --seed "$S" \
       --removal present --out "$W/open" --workers 1 --quiet
@@ -21,5 +21,5 @@ for S in "$@"; do
     cp "$W/r.json" "$OUTD/s${S}_${D}_QR.json"
     echo "$S done $(date +%T)"
   fi
-  rm -rf "$W"
+  rm -rf "$W/open" "$W/dens"
 done

@@ -100,7 +100,7 @@ def heard(publisher) -> bool:
 def publish_if_heard(publisher, build) -> None:
     """Build and publish ``build()`` only where the topic has a subscriber (``heard``). For display
     messages: the markers of a dense crowd, hundreds of small messages to build and convert every
-    frame, took 6-14% of a core in the predictor node with nobody drawing them (the notebook above).
+    frame, took 6-14% of a core in the predictor node with nobody drawing them (the same notebook).
     Their ids are remembered only when published (MarkerIds), so when publishing resumes the first
     message deletes the markers whose agents left meanwhile, for a display that kept them."""
     if heard(publisher):

@@ -37,3 +37,5 @@ PLAY_CLOCK_HZ = 40.0
 # The most channels the effect head's prior gives (sim/prior.py; ModelConfig.effect_prior): three rollout
 # guesses of the effect, then whether j looks direct for i (a neighbour in the observed frames or the rollout).
 PRIOR_CHANNELS = 4
+# The rules by which the prior's rollout picks each agent's heading (sim/headings.goal_heading).
+HEADING_RULES = ("displacement", "full_speed", "learned")

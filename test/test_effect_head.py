@@ -166,15 +166,16 @@ def test_a_head_with_a_coarse_prior_starts_from_a_model_without_one(tmp_path, da
 def test_a_head_can_train_on_a_prior_some_frames_old(tmp_path, data, monkeypatch):
     seen = []
 
-    def recording(history, *args):
-        seen.append(history.shape[2])
-        return prior_effects(history, *args)
+    def recording(history, *args, **rule):
+        assert history.shape[2] == 8                          # a whole window, its oldest frames unobserved
+        seen.append(int(np.isnan(history).all((0, 1, 3)).sum()))
+        return prior_effects(history, *args, **rule)
     prior_effects = loop.prior_effects
     monkeypatch.setattr(loop, "prior_effects", recording)
     model = {**TINY, "effect_head": 32, "effect_prior": 1, "effect_prior_steps": 2}
     r = _train(tmp_path, data, "lagged", model=model, effect_head_weight=100.0, effect_prior_lag=2, epochs=2)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert set(seen) <= {6, 7, 8} and min(seen) < 8, seen       # the tracks up to 2 frames before the present
+    assert set(seen) <= {0, 1, 2} and max(seen) > 0, seen       # the tracks up to 2 frames before the present
     for bad in (-1, 7, 1.5, True):                              # 7: one frame left, no velocity
         with pytest.raises(ConfigError, match="effect_prior_lag must be"):
             train_config.from_dict({"effect_prior_lag": bad})
@@ -437,6 +438,33 @@ def test_a_head_grown_to_read_another_guess_starts_as_it_was_and_trains_on(tmp_p
     r = _train(tmp_path, data, "shrunk", init=str(tmp_path / "grown" / "last.pt"), effect_head_weight=100.0,
                model=two)
     assert r.returncode == 2 and "different model config" in r.stderr
+
+
+@pytest.mark.parametrize("extra", [{"effect_prior_heading": "sideways"},
+                                   {"effect_prior": 0, "effect_prior_heading": "full_speed"},
+                                   {"effect_prior": 0, "effect_prior_heading": "learned"}])
+def test_a_prior_heading_needs_a_known_rule_and_a_prior(extra):
+    with pytest.raises(ConfigError, match="effect_prior_heading"):
+        ModelConfig.from_dict({**TINY, "effect_head": 32, "effect_prior": 2, **extra})
+
+
+def test_the_predictor_reads_the_prior_with_the_models_heading_rule(monkeypatch):
+    from causal_predict_ros.model import predictor as predictor_module
+    torch.manual_seed(0)
+    cfg = {**TINY, "effect_head": 32, "effect_prior": 3, "effect_prior_steps": 3}
+    model = Forecaster(ModelConfig.from_dict({**cfg, "effect_prior_heading": "full_speed"})).eval()
+    rules = []
+    real = predictor_module.prior_effects
+    monkeypatch.setattr(predictor_module, "prior_effects",
+                        lambda *a, heading_rule="displacement", heading_weights=None, **k: rules.append(
+                            (heading_rule, heading_weights)) or real(*a, heading_rule=heading_rule,
+                                                                     heading_weights=heading_weights, **k))
+    Predictor(model).predict(_converging()[0])
+    learned = Forecaster(ModelConfig.from_dict({**cfg, "effect_prior_heading": "learned"})).eval()
+    Predictor(learned).predict(_converging()[0])
+    assert rules[0] == ("full_speed", None) and rules[1][0] == "learned"
+    for got, want in zip(rules[1][1], learned.heading_net.arrays()):
+        np.testing.assert_array_equal(got, want)
 
 
 @pytest.mark.parametrize("steps", [0, 41, 2.5, True])

@@ -66,7 +66,8 @@ def test_the_prior_process_computes_the_predictors_rollout_prior():
     history = np.cumsum(np.random.default_rng(3).normal(0, 0.3, (6, 8, 2)), axis=1)
     predictor = Predictor.load("synthetic_effect_head")
     cfg = predictor.model.cfg
-    process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps)
+    process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps, heading=cfg.effect_prior_heading,
+                           heading_weights=predictor.heading_weights)
     try:
         got = process.prior(history)
         with pytest.raises(EffectsProcessError, match="history must have shape"):

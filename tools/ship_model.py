@@ -22,7 +22,8 @@ def estimator_lines(model, targets: Path | None, shipped_as: str) -> tuple[str, 
     """The card's lines on how the model estimates effects, its scorecard table, and that scorecard."""
     if model.cfg.effect_head:
         prior = (f", reading {model.cfg.effect_prior} rollout guess{'es' if model.cfg.effect_prior > 1 else ''} of "
-                 f"the crowd model (`sim/prior.py`) rolled out at {model.cfg.effect_prior_steps} ORCA steps a frame"
+                 f"the crowd model (`sim/prior.py`) rolled out at {model.cfg.effect_prior_steps} ORCA steps a frame, "
+                 f"each agent heading by the `{model.cfg.effect_prior_heading}` rule (`sim/headings.py`)"
                  if model.cfg.effect_prior else "")
         how = (f"- Effects: its learned effect head (width {model.cfg.effect_head}{prior}), trained against the "
                f"simulator's present-removal labels; `Predictor.predict` and the predictor node use it unless told "
@@ -64,6 +65,9 @@ def main(run: Path, target: Path, targets: Path | None = None) -> None:
     meta["effect_estimator"] = "head" if model.cfg.effect_head else "removal"
     if scorecard:
         meta["effect_targets"] = scorecard
+    init_meta = checkpoint.read(Path(cfg["init"]))["metadata"] if cfg.get("init") and Path(cfg["init"]).is_file() else {}
+    if model.cfg.effect_prior_heading == "learned" and "heading_net" in init_meta:
+        meta["heading_net"] = init_meta["heading_net"]      # how tools/fit_heading_net.py fitted it
     checkpoint.save(target.with_suffix(".pt"), model, meta)
     rows = "\n".join(f"| {k} | {v['ade']:.3f} | {v['fde']:.3f} | " +
                      " | ".join("-" if v.get(m) is None else f"{v[m]:.3f}"
@@ -71,13 +75,12 @@ def main(run: Path, target: Path, targets: Path | None = None) -> None:
                      + " |" for k, v in evals.items())
     params = sum(p.numel() for p in model.parameters())
     init = f"`{cfg['init']}`" if cfg.get('init') else 'scratch'
-    if cfg.get('init') and Path(cfg['init']).is_file():
-        derived = checkpoint.read(Path(cfg['init']))['metadata']
-        if 'derived_from' in derived:   # tools/drop_decoder_layers.py wrote it
-            init += (f": `{derived['derived_from']}` cut to {derived['decoder_layers_kept']} decoder layer(s) "
-                     f"(`tools/drop_decoder_layers.py {derived['derived_from']} "
-                     f"--keep {derived['decoder_layers_kept']} --out {cfg['init']}`; that model's own command is in "
-                     f"its metadata, `{derived.get('command', '?')}`)")
+    if 'derived_from' in init_meta:   # tools/drop_decoder_layers.py wrote it
+        derived = init_meta
+        init += (f": `{derived['derived_from']}` cut to {derived['decoder_layers_kept']} decoder layer(s) "
+                 f"(`tools/drop_decoder_layers.py {derived['derived_from']} "
+                 f"--keep {derived['decoder_layers_kept']} --out {cfg['init']}`; that model's own command is in "
+                 f"its metadata, `{derived.get('command', '?')}`)")
     card = f"""# {target.stem}
 
 Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}, {model.cfg.encoder_layers} encoder and

@@ -22,12 +22,13 @@ from typing import cast
 import torch
 from torch import nn
 
-from ..constants import FRAME_DT, PRIOR_CHANNELS
+from ..constants import FRAME_DT, HEADING_RULES, PRIOR_CHANNELS
 from ..constants import OBS_FRAMES as OBS
 from ..constants import PRED_FRAMES as PRED
 from ..errors import ConfigError
 from . import fast_layers, frames
 from .effect_head import EffectHead
+from .heading_net import HeadingNet
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,10 @@ class ModelConfig:
     # ORCA steps a 0.4 s frame of that rollout. The prior is most of an effect pass's cost; a head reads it
     # as well at coarser steps than it was trained with (docs/notebook/2026-12-20-effect-coverage.md).
     effect_prior_steps: int = 10
+    # Which way the rollout's agents are taken to head (sim/headings.py): along the observed displacement,
+    # along the last frame walked straight at full speed, or by a learned network the model then carries
+    # (heading_net; docs/notebook/2026-12-21-goal-headings.md).
+    effect_prior_heading: str = "displacement"
     # Forecast offsets from constant velocity (the last observed step carried on) instead of from the
     # last position: on real pedestrians constant velocity is a strong forecast by itself.
     velocity_residual: bool = False
@@ -66,6 +71,12 @@ class ModelConfig:
             raise ConfigError(f"effect_prior_steps must be 1 to 40 ORCA steps a frame, not {self.effect_prior_steps!r}")
         if self.effect_prior_steps != ModelConfig.effect_prior_steps and not self.effect_prior:
             raise ConfigError(f"effect_prior_steps {self.effect_prior_steps} needs a rollout prior "
+                              f"(effect_prior 1 to {PRIOR_CHANNELS})")
+        if self.effect_prior_heading not in HEADING_RULES:
+            raise ConfigError(f"effect_prior_heading must be one of {', '.join(HEADING_RULES)}, "
+                              f"not {self.effect_prior_heading!r}")
+        if self.effect_prior_heading != ModelConfig.effect_prior_heading and not self.effect_prior:
+            raise ConfigError(f"effect_prior_heading {self.effect_prior_heading!r} needs a rollout prior "
                               f"(effect_prior 1 to {PRIOR_CHANNELS})")
         if not isinstance(self.velocity_residual, bool):
             raise ConfigError(f"velocity_residual must be true or false, not {self.velocity_residual!r}")
@@ -206,6 +217,12 @@ class Forecaster(nn.Module):
         p1, p2 = cfg.projection
         self.projection = nn.Sequential(nn.Linear(OBS * d, p1), nn.ReLU(), nn.Linear(p1, p2))
         self.effect_head = EffectHead(d, OBS, cfg.effect_head, cfg.effect_prior) if cfg.effect_head else None
+        # The prior's learned heading rule (sim/headings.py); trained apart, read by the prior in numpy.
+        self.heading_net = HeadingNet(OBS) if cfg.effect_prior_heading == "learned" else None
+
+    def heading_weights(self) -> list | None:
+        """The learned heading rule's weights for the prior (sim/prior.prior_effects), None without it."""
+        return None if self.heading_net is None else self.heading_net.arrays()
 
     def inputs(self, hist, valid):
         """Everything the layers need that no counterfactual changes: embedded histories (B, N, T, d),

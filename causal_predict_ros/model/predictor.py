@@ -110,6 +110,7 @@ class Predictor:
         self.model = model.eval()
         self.metadata = metadata or {}
         self.estimator = choose_estimator(model, estimator)
+        self.heading_weights = model.heading_weights()     # the prior's learned heading rule, in numpy
 
     @classmethod
     def load(cls, path, threads: int | None = None, retain_memory: bool = True, estimator: str = "model") -> Predictor:
@@ -169,7 +170,8 @@ class Predictor:
         cfg = self.model.cfg
         if self.model.effect_head is None or not cfg.effect_prior:
             return None
-        return prior_effects(self.check_history(history)[None], cfg.effect_prior, cfg.effect_prior_steps)[0]
+        return prior_effects(self.check_history(history)[None], cfg.effect_prior, cfg.effect_prior_steps,
+                             heading_rule=cfg.effect_prior_heading, heading_weights=self.heading_weights)[0]
 
     def _encode(self, h: np.ndarray) -> Encoded:
         hist, valid, anchor = self._tensors(h)
@@ -182,7 +184,8 @@ class Predictor:
         remove: like the removal estimate, its effect is exactly 0."""
         cfg = self.model.cfg
         if prior is None and cfg.effect_prior:
-            prior = prior_effects(encoded.history, cfg.effect_prior, cfg.effect_prior_steps)
+            prior = prior_effects(encoded.history, cfg.effect_prior, cfg.effect_prior_steps,
+                                  heading_rule=cfg.effect_prior_heading, heading_weights=self.heading_weights)
         given = None if prior is None else torch.from_numpy(np.asarray(prior, np.float32))
         with torch.inference_mode():
             effects = self.model.pair_effects(encoded.memory, encoded.pairs, encoded.valid, given)

@@ -103,7 +103,9 @@ class PredictorNode(Node):
         stale_prior = effects and predictor.estimator == "head" and cfg.effect_prior > 0
         self.effects_process = EffectsProcess(resolve_model(model), threads, estimator=predictor.estimator) \
             if effects else None
-        self.prior_process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps, threads) if stale_prior else None
+        self.prior_process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps, threads,
+                                          heading=cfg.effect_prior_heading,
+                                          heading_weights=predictor.heading_weights) if stale_prior else None
         self.priors = PriorCache() if stale_prior else None
         history = TrackHistory(max_gap=max_gap, forget_after=forget, max_coordinate=limits.max_coordinate,
                                max_tracks=limits.max_tracks)

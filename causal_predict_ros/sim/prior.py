@@ -2,8 +2,9 @@
 effect head (model/effect_head.py).
 
 Goals and leaders are not observed (who saw whom is read from the sampled frames), so each agent is
-placed at its last observed position with its last observed velocity and heads for a point GOAL_AHEAD
-metres on along its observed displacement (first to last observed step: an agent swerving now still
+placed at its last observed position with its last observed velocity and heads for a point
+headings.GOAL_AHEAD metres on along its heading (a model's ``effect_prior_heading`` rule, sim/headings.py:
+by default its observed displacement, first to last observed step, since an agent swerving now still
 shows where it was going), and remembers the neighbours it saw in the observed frames of the last 1.6 s
 (the simulator's visibility memory; without it the rollout's agents ignored a neighbour they had just
 seen that was now out of view). The crowd is then rolled out PRED_FRAMES frames with and without each
@@ -30,11 +31,11 @@ import numpy as np
 
 from ..constants import FRAME_DT, PRED_FRAMES, PRIOR_CHANNELS
 from .engine import NEVER, Crowd
+from .headings import ahead, goal_heading
 from .labels import present_removal
 from .params import ORCA_DT, SimParams
 from .visibility import memory_frames, neighbour_sets, seen
 
-GOAL_AHEAD = 10.0        # m
 STEPS_PER_FRAME = 10     # ORCA steps per 0.4 s frame by default (the simulator takes 20)
 TURN_DEG = 10.0          # the third guess's goals: the first's, turned this far either way
 EFFECT_GUESSES = PRIOR_CHANNELS - 1   # channels that are rollout effects; the last says who looks direct
@@ -60,22 +61,19 @@ def last_sightings(history: np.ndarray, p: SimParams) -> np.ndarray:
     return steps.max(axis=2)
 
 
-def _ahead(pos: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(direction, axis=-1, keepdims=True)
-    return pos + np.where(length > 1e-3, direction / np.maximum(length, 1e-9) * GOAL_AHEAD, 0.0)
-
-
 def _turned(direction: np.ndarray, degrees: float) -> np.ndarray:
     c, s = np.cos(np.deg2rad(degrees)), np.sin(np.deg2rad(degrees))
     return direction @ np.array([[c, s], [-s, c]])        # a row vector turned anticlockwise
 
 
 def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = STEPS_PER_FRAME,
-                  max_neighbors: int = SimParams.max_neighbors, rollouts: int | None = None) -> np.ndarray:
+                  max_neighbors: int = SimParams.max_neighbors, rollouts: int | None = None,
+                  heading_rule: str = "displacement", heading_weights: list[np.ndarray] | None = None) -> np.ndarray:
     """(B, N, N, guesses) float32 [b, i, j, g]: the rollout's effect of removing j on i, for histories
-    (B, N, T, 2) (NaN where unobserved); guess 0 heads for a goal along the observed displacement,
-    guess 1 (with ``guesses`` 2 or more) along the last velocity, guess 2 (with 3 or more) is the mean of
-    two rollouts heading along the displacement turned TURN_DEG either way; channel 3 (with 4) is 1
+    (B, N, T, 2) (NaN where unobserved); guess 0 heads for a goal along each agent's heading (by
+    ``heading_rule``, with ``heading_weights`` for the learned one: headings.goal_heading), guess 1
+    (with ``guesses`` 2 or more) along the last velocity, guess 2 (with 3 or more) is the mean of
+    two rollouts along the heading turned TURN_DEG either way; channel 3 (with 4) is 1
     where j looks direct for i (the module's docstring), 0 elsewhere. 0 on the diagonal and wherever i
     or j has no last observation. ``steps_per_frame`` and ``max_neighbors``: the rollout's ORCA
     resolution and neighbour count; ``rollouts``: how many of the effect guesses are rolled out (1 to
@@ -95,11 +93,10 @@ def prior_effects(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 
     pos = np.nan_to_num(h[:, :, -1])
     both = valid[:, :, -1] & valid[:, :, -2]
     vel = np.where(both[..., None], np.nan_to_num(h[:, :, -1] - h[:, :, -2]) / FRAME_DT, 0.0)
-    first = np.argmax(valid, axis=-1)                                 # the earliest observed step
-    heading = pos - np.take_along_axis(np.nan_to_num(h), first[..., None, None], 2)[:, :, 0]
+    heading = goal_heading(h, heading_rule, heading_weights)
     # Each guess's goals, one rollout each; a guess is the mean of its rollouts.
     per_guess = [[heading], [vel], [_turned(heading, TURN_DEG), _turned(heading, -TURN_DEG)]][:run]
-    goals = [_ahead(pos, d) for directions in per_guess for d in directions]
+    goals = [ahead(pos, d) for directions in per_guess for d in directions]
     k = len(goals)
     p = params(steps_per_frame, max_neighbors)
     # Every rollout in one batch of scenes: one call.

@@ -171,6 +171,7 @@ class TrainingObjective(torch.nn.Module):
     def __init__(self, model: Forecaster, cfg: TrainConfig):
         super().__init__()
         self.model, self.cfg = model, cfg
+        self.heading_weights = model.heading_weights()      # frozen (run): read once
 
     def forward(self, scenes: SceneSet, idx, rng, generator, sim: SceneSet | None = None, sim_idx=None):
         """(loss, prediction loss, regulariser, head loss, stats) of one batch; with ``sim`` (sim-to-real)
@@ -202,8 +203,13 @@ class TrainingObjective(torch.nn.Module):
         prior = None
         if cfg.effect_head_weight > 0 and cfg.model.effect_prior:     # from what the model sees: late starts hidden
             lag = int(rng.integers(0, cfg.effect_prior_lag + 1)) if cfg.effect_prior_lag else 0
-            prior = torch.from_numpy(prior_effects(seen[:, :, :seen.shape[2] - lag], cfg.model.effect_prior,
-                                                   cfg.model.effect_prior_steps))
+            # The tracks as they were lag frames ago, as many frames as now (the oldest unobserved): the
+            # learned heading rule reads a whole window.
+            then = np.concatenate([np.full_like(seen[:, :, :lag], np.nan), seen[:, :, :seen.shape[2] - lag]], axis=2)
+            prior = torch.from_numpy(prior_effects(then, cfg.model.effect_prior,
+                                                   cfg.model.effect_prior_steps,
+                                                   heading_rule=cfg.model.effect_prior_heading,
+                                                   heading_weights=self.heading_weights))
         out = model(past, valid, with_effects=cfg.effect_head_weight > 0, prior=prior)
         pred, stats = losses.prediction_loss(out, future, target, cfg.ade_fde_weight)
         reg = head = pred * 0.0
@@ -298,11 +304,17 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         init_model, _ = checkpoint.load(Path(cfg.init))
         # A model without an effect head may start one that has it: the head then starts untrained.
         headless = not init_model.cfg.effect_head
-        # The prior's ORCA resolution is no weight: a head trained at one may go on at another. A head
-        # may grow to read more prior guesses (effect_head.grow_prior: it starts as it was).
+        # The prior's ORCA resolution and heading rule are no weights: a head trained with one may go on
+        # with another (the learned rule's network excepted). A head may grow to read more prior guesses
+        # (effect_head.grow_prior: it starts as it was).
         old = init_model.cfg
         grows = bool(old.effect_prior) and old.effect_prior < cfg.model.effect_prior
+        if (old.effect_prior_heading == "learned") != (cfg.model.effect_prior_heading == "learned"):
+            raise ConfigError(f"init checkpoint {cfg.init} has heading rule {old.effect_prior_heading!r} and this "
+                              f"run {cfg.model.effect_prior_heading!r}: the learned rule's network comes with a "
+                              f"model (tools/fit_heading_net.py)")
         target = replace(cfg.model, effect_prior_steps=old.effect_prior_steps,
+                         effect_prior_heading=old.effect_prior_heading,
                          effect_prior=old.effect_prior if grows else cfg.model.effect_prior)
         same = old == (replace(target, effect_head=0, effect_prior=0) if headless else target)
         if not same:
@@ -314,6 +326,8 @@ def run(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True
         model.load_state_dict(state, strict=not headless or not cfg.model.effect_head)
     if cfg.freeze_projection:
         model.projection.requires_grad_(False)
+    if model.heading_net is not None:                  # trained apart (train/heading.py), never here
+        model.heading_net.requires_grad_(False)
     optimiser = torch.optim.Adam(_parameter_groups(model, cfg), lr=cfg.lr, weight_decay=cfg.weight_decay)
     start_epoch, best, resumed_rng = 0, {"value": float("inf")}, None
     if rank == 0:

@@ -12,7 +12,9 @@
 # docs/notebook/2026-12-21-direct-flag.md), then L averaged with the same two epochs run with
 # effect_head_direct_weight 1.3 (N, docs/notebook/2026-12-21-head-trade.md), then the weight average of
 # one more epoch of the head alone (lr 5e-8, effect_head_lr_scale 10000) from L and from N at direct
-# weight 1.15 (QR, the same notebook; the commands in models/synthetic_effect_head.md).
+# weight 1.15 (QR, the same notebook), then QR given the prior's learned heading rule
+# (tools/fit_heading_net.py, model effect_prior_heading learned) and that last epoch again at direct weight 1
+# and 1.15, averaged (V, docs/notebook/2026-12-21-goal-headings.md; the commands in models/synthetic_effect_head.md).
 # Run with NUMBA_NUM_THREADS=1 beside another training: the prior's rollout is compiled numba code.
 method: baseline
 train_data: data/open_area_train_present

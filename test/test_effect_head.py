@@ -167,15 +167,14 @@ def test_a_head_can_train_on_a_prior_some_frames_old(tmp_path, data, monkeypatch
     seen = []
 
     def recording(history, *args, **rule):
-        assert history.shape[2] == 8                          # a whole window, its oldest frames unobserved
-        seen.append(int(np.isnan(history).all((0, 1, 3)).sum()))
+        seen.append(history.shape[2])
         return prior_effects(history, *args, **rule)
     prior_effects = loop.prior_effects
     monkeypatch.setattr(loop, "prior_effects", recording)
     model = {**TINY, "effect_head": 32, "effect_prior": 1, "effect_prior_steps": 2}
     r = _train(tmp_path, data, "lagged", model=model, effect_head_weight=100.0, effect_prior_lag=2, epochs=2)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert set(seen) <= {0, 1, 2} and max(seen) > 0, seen       # the tracks up to 2 frames before the present
+    assert set(seen) <= {6, 7, 8} and min(seen) < 8, seen       # the tracks up to 2 frames before the present
     for bad in (-1, 7, 1.5, True):                              # 7: one frame left, no velocity
         with pytest.raises(ConfigError, match="effect_prior_lag must be"):
             train_config.from_dict({"effect_prior_lag": bad})

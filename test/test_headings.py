@@ -75,8 +75,11 @@ def test_the_learned_rule_runs_the_nets_weights_in_numpy_and_starts_as_the_displ
     turned = headings.goal_heading(h, "learned", net.arrays())
     np.testing.assert_allclose(turned, np.einsum("bna,bnak->bnk", want, frames), atol=1e-9)
     assert not np.allclose(turned, unit, atol=1e-3)
-    with pytest.raises(ValueError, match="reads 68 features, and histories of 7 frames give 65"):
-        headings.goal_heading(h[:, :, 1:], "learned", net.arrays())
+    shorter = np.concatenate([np.full_like(h[:, :, :1], np.nan), h[:, :, 1:]], axis=2)
+    np.testing.assert_array_equal(headings.goal_heading(h[:, :, 1:], "learned", net.arrays()),
+                                  headings.goal_heading(shorter, "learned", net.arrays()))
+    with pytest.raises(ValueError, match="reads 8 frames, not 9"):
+        headings.goal_heading(np.concatenate([h[:, :, :1], h], axis=2), "learned", net.arrays())
     # An agent that has not moved, or is not observed now, keeps the displacement rule (it stands still).
     h[0, 2, -1] = np.nan
     h[0, 1] = h[0, 1, -1]
@@ -122,7 +125,7 @@ def test_a_fitted_heading_net_gives_a_model_the_learned_rule_and_keeps_its_other
     base = Forecaster(ModelConfig.from_dict(TINY)).eval()
     net, report = heading_training.fit([data / "train"], data / "train", epochs=15, progress=False)
     assert report["learned"]["mean"] < report["displacement"]["mean"]    # fitted on the data it is scored on
-    assert report["learned"] == report["epochs"][report["best_epoch"] - 1]
+    assert report["learned"] == report["per_epoch"][report["best_epoch"] - 1]
     model = with_heading_net(base, net)
     assert model.cfg.effect_prior_heading == "learned"
     for k, v in base.state_dict().items():

@@ -131,9 +131,11 @@ def goal_heading(h: np.ndarray, rule: str = "displacement", weights: list[np.nda
         return full_speed(hn, valid)
     if weights is None:
         raise ValueError("the learned heading rule needs its network's weights")
-    x, frames, usable = features(h)
-    if x.shape[-1] != weights[0].shape[1]:
-        raise ValueError(f"the learned heading rule's network reads {weights[0].shape[1]} features, and "
-                         f"histories of {h.shape[-2]} frames give {x.shape[-1]}")
+    frames_read = (weights[0].shape[1] - feature_count(0)) // 3
+    if h.shape[2] > frames_read:
+        raise ValueError(f"the learned heading rule's network reads {frames_read} frames, not {h.shape[2]}")
+    # A shorter window (a prior from the tracks some frames back) reads as tracks begun that much later.
+    full = np.concatenate([np.full(h.shape[:2] + (frames_read - h.shape[2], 2), np.nan), h], axis=2)
+    x, frames, usable = features(full)
     direction = np.einsum("bna,bnak->bnk", mlp(x.astype(np.float64), weights), frames)
     return np.where(usable[..., None], direction, displacement(hn, valid))

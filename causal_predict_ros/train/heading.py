@@ -73,7 +73,7 @@ def fit(train: list[Path], val: Path, epochs: int = 30, lr: float = 1e-3, seed: 
     xv, yv = (torch.from_numpy(a) for a in samples(val, seed=seed + len(train)))
     net = HeadingNet(OBS_FRAMES)
     report: dict[str, Any] = {"train_samples": len(x), "val_samples": len(xv),
-                              "displacement": summary(angles(net, xv, yv)), "epochs": []}
+                              "displacement": summary(angles(net, xv, yv)), "per_epoch": []}
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
     generator = torch.Generator().manual_seed(seed)
@@ -90,7 +90,7 @@ def fit(train: list[Path], val: Path, epochs: int = 30, lr: float = 1e-3, seed: 
         sched.step()
         net.eval()
         deg = summary(angles(net, xv, yv))
-        report["epochs"].append(deg)
+        report["per_epoch"].append(deg)
         if deg["mean"] < best:
             best, best_state = deg["mean"], {k: v.clone() for k, v in net.state_dict().items()}
             report["best_epoch"], report["learned"] = epoch + 1, deg

@@ -203,10 +203,7 @@ class TrainingObjective(torch.nn.Module):
         prior = None
         if cfg.effect_head_weight > 0 and cfg.model.effect_prior:     # from what the model sees: late starts hidden
             lag = int(rng.integers(0, cfg.effect_prior_lag + 1)) if cfg.effect_prior_lag else 0
-            # The tracks as they were lag frames ago, as many frames as now (the oldest unobserved): the
-            # learned heading rule reads a whole window.
-            then = np.concatenate([np.full_like(seen[:, :, :lag], np.nan), seen[:, :, :seen.shape[2] - lag]], axis=2)
-            prior = torch.from_numpy(prior_effects(then, cfg.model.effect_prior,
+            prior = torch.from_numpy(prior_effects(seen[:, :, :seen.shape[2] - lag], cfg.model.effect_prior,
                                                    cfg.model.effect_prior_steps,
                                                    heading_rule=cfg.model.effect_prior_heading,
                                                    heading_weights=self.heading_weights))

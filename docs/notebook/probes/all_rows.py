@@ -11,6 +11,7 @@ import numpy as np
 
 from causal_predict_ros import Predictor
 from causal_predict_ros.constants import DIRECT_CAUSAL, INDIRECT_CAUSAL, NON_CAUSAL
+from causal_predict_ros.sim.prior import prior_effects
 from causal_predict_ros.sim.scene_set import load_scenes
 
 CATEGORIES = (("NC", NON_CAUSAL), ("DC", DIRECT_CAUSAL), ("IC", INDIRECT_CAUSAL))
@@ -31,9 +32,10 @@ def main() -> None:
             n = int(scenes.present[s].sum())
             h = scenes.past[s, :n].astype(np.float64)
             prior = None
-            if args.lag:
-                then = np.concatenate([np.full_like(h[:, :args.lag], np.nan), h[:, :-args.lag]], axis=1)
-                prior = p.rollout_prior(then)
+            if args.lag:                          # the tracks then: the window's last frames cut
+                cfg = p.model.cfg
+                prior = prior_effects(h[None, :, :-args.lag], cfg.effect_prior, cfg.effect_prior_steps,
+                                      heading_rule=cfg.effect_prior_heading, heading_weights=p.heading_weights)[0]
             est = p.predict(h, prior=prior).effects
             true, cat = scenes.effects[s, :n, :n], scenes.category[s, :n, :n]
             for _, c in CATEGORIES:

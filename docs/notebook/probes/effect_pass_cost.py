@@ -34,7 +34,9 @@ def main() -> None:
     trained = predictor.model.cfg
     for steps in (10, 5, 3):
         predictor.model.cfg = replace(trained, effect_prior_steps=steps)
-        p = median_ms(lambda h, s=steps: prior.prior_effects(h[None], trained.effect_prior, s), histories)
+        p = median_ms(lambda h, s=steps: prior.prior_effects(h[None], trained.effect_prior, s,
+                                                             heading_rule=trained.effect_prior_heading,
+                                                             heading_weights=predictor.heading_weights), histories)
         full = median_ms(lambda h: predictor.predict(h, effects=True), histories)
         print(f"{steps} steps a frame: prior {p:.0f} ms, forecasts and effects {full:.0f} ms")
     predictor.model.cfg = trained

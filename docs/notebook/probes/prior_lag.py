@@ -36,9 +36,7 @@ def stale_prior(lag: int, counter: list[int], refresh_direct: bool = False):
     def compute(h, guesses, steps, **rule):          # rule: the model's heading rule and its weights
         if lag == 0:
             return prior.prior_effects(h, guesses, steps, **rule)
-        # The tracks as they were lag frames ago, as many frames as now (the oldest unobserved).
-        then = np.concatenate([np.full_like(h[:, :, :lag], np.nan), h[:, :, :-lag]], axis=2)
-        out = prior.prior_effects(then, guesses, steps, **rule)
+        out = prior.prior_effects(h[:, :, :-lag], guesses, steps, **rule)
         if refresh_direct and guesses == PRIOR_CHANNELS:
             np.maximum(out[..., -1], prior.looks_direct(h), out=out[..., -1])
         seen_then = np.isfinite(h[:, :, -1 - lag]).all(-1)

@@ -52,15 +52,19 @@ def infer_leaders(history: np.ndarray) -> np.ndarray:
     return np.where(candidate.any(-1), nearest, -1)
 
 
-def prior_with_leaders(history: np.ndarray, guesses: int = 2, steps_per_frame: int = 5) -> np.ndarray:
-    """sim/prior.py's prior_effects (at 711b9f2) with the inferred followers following."""
+def prior_with_leaders(history: np.ndarray, guesses: int = 2, steps_per_frame: int = 5,
+                       heading_rule: str = "displacement", heading_weights=None) -> np.ndarray:
+    """sim/prior.py's prior_effects (at 711b9f2) with the inferred followers following (the displacement
+    heading rule only, as then)."""
+    if heading_rule != "displacement":
+        raise SystemExit(f"prior_leaders.py models the displacement heading rule, not {heading_rule!r}")
     h = np.asarray(history, np.float64)
     present, pos, vel, heading = rollout_start(h)
     leader = infer_leaders(h)
     p = sim_prior.params(steps_per_frame)
     out = []
     for direction in (heading, vel)[:guesses]:
-        crowd = Crowd.from_arrays(pos, vel, sim_prior._ahead(pos, direction), present, leader)
+        crowd = Crowd.from_arrays(pos, vel, sim_prior.ahead(pos, direction), present, leader)
         crowd.last_seen[:] = sim_prior.last_sightings(h, p)
         out.append(np.nan_to_num(present_removal(crowd, PRED_FRAMES, p)[3]))
     return np.stack(out, -1).astype(np.float32)

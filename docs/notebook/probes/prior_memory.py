@@ -50,7 +50,7 @@ def before(history: np.ndarray, guesses: int = 1, steps_per_frame: int = 10) -> 
     p = SimParams(dt=FRAME_DT / steps_per_frame, steps_per_frame=steps_per_frame)
     out = []
     for direction in [heading, vel][:guesses]:
-        crowd = Crowd.from_arrays(pos, vel, sim_prior._ahead(pos, direction), present)
+        crowd = Crowd.from_arrays(pos, vel, sim_prior.ahead(pos, direction), present)
         out.append(np.nan_to_num(present_removal(crowd, PRED_FRAMES, p)[3]))
     return np.stack(out, -1).astype(np.float32)
 
@@ -63,12 +63,12 @@ def after_ensemble(history: np.ndarray, steps_per_frame: int, angles) -> np.ndar
         c, s = np.cos(np.deg2rad(a)), np.sin(np.deg2rad(a))
         turn = np.array([[c, s], [-s, c]])          # a row vector @ turn: turned by a degrees
         # Only the goal's direction changes: sim/prior.py's goal rule, swapped for one that turns it first.
-        original = sim_prior._ahead
-        sim_prior._ahead = lambda pos, d, turn=turn, original=original: original(pos, d @ turn)
+        original = sim_prior.ahead
+        sim_prior.ahead = lambda pos, d, turn=turn, original=original: original(pos, d @ turn)
         try:
             out.append(sim_prior.prior_effects(h, 1, steps_per_frame)[..., 0])
         finally:
-            sim_prior._ahead = original
+            sim_prior.ahead = original
     return np.stack(out, -1)
 
 

@@ -76,7 +76,8 @@ def main() -> None:
     for setting in args.settings:
         steps, rollouts, neighbours = (int(x) for x in setting.split(":"))
         kw = dict(steps_per_frame=steps, rollouts=rollouts, max_neighbors=neighbours)
-        predictor_module.prior_effects = lambda h, guesses, _steps, kw=kw: prior.prior_effects(h, guesses, **kw)
+        predictor_module.prior_effects = lambda h, guesses, _steps, kw=kw, **rule: prior.prior_effects(
+            h, guesses, **kw, **rule)
         row = {"setting": setting, **kw, "prior_ms_density_37": round(prior_ms(histories, **kw), 1)}
         for name, data in (("open_area", args.open_area), ("density", args.density)):
             m = score(predictor, data)

@@ -40,3 +40,11 @@ def run_cli_here(*args) -> subprocess.CompletedProcess:
         torch.set_num_threads(threads)
         torch.set_rng_state(rng)
     return subprocess.CompletedProcess(args, status, out.getvalue(), err.getvalue())
+
+
+def train_here(tmp_path, out: str, cfg: dict) -> subprocess.CompletedProcess:
+    """``causal-predict train`` on config ``cfg`` (written to tmp_path/out.json) into tmp_path/out, here."""
+    import json
+    path = tmp_path / f"{out}.json"
+    path.write_text(json.dumps(cfg))
+    return run_cli_here("train", "--config", path, "--out", tmp_path / out, "--quiet")

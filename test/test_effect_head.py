@@ -20,7 +20,7 @@ from causal_predict_ros.sim.visibility import seen
 from causal_predict_ros.train import config as train_config
 from causal_predict_ros.train import loop, losses
 from causal_predict_ros.train.loop import head_pair_weights
-from helpers import run_cli_here
+from helpers import run_cli_here, train_here
 
 TINY = {"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16], "social_radius": [3.0, 1.5],
         "decoder_layers": 1}
@@ -114,9 +114,7 @@ def test_estimator_choices_and_their_errors(tmp_path):
 def _train(tmp_path, data, out, **settings):
     cfg = {"method": "baseline", "train_data": str(data / "train"), "val_data": str(data / "val"), "epochs": 1,
            "batch_size": 8, "val_scenes": 8, "model": {**TINY, "effect_head": 32}, **settings}
-    path = tmp_path / f"{out}.json"
-    path.write_text(json.dumps(cfg))
-    return run_cli_here("train", "--config", path, "--out", tmp_path / out, "--quiet")
+    return train_here(tmp_path, out, cfg)
 
 
 def test_training_the_head_from_a_model_without_one(tmp_path, data):

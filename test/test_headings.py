@@ -1,6 +1,4 @@
 """Which way the rollout prior's agents head: the rules, the learned rule's network, and its training."""
-import json
-
 import numpy as np
 import pytest
 import torch
@@ -15,7 +13,7 @@ from causal_predict_ros.sim.dataset import generate
 from causal_predict_ros.sim.params import SimParams
 from causal_predict_ros.sim.prior import prior_effects
 from causal_predict_ros.train import heading as heading_training
-from helpers import run_cli_here
+from helpers import train_here
 
 TINY = {"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16], "social_radius": [3.0, 1.5],
         "decoder_layers": 1, "effect_head": 32, "effect_prior": 3, "effect_prior_steps": 3}
@@ -142,9 +140,7 @@ def _train(tmp_path, data, out, init, model):
     cfg = {"method": "baseline", "train_data": str(data / "train"), "val_data": str(data / "train"), "epochs": 1,
            "batch_size": 8, "val_scenes": 8, "init": str(init), "effect_head_weight": 100.0, "lr": 1e-3,
            "model": model}
-    path = tmp_path / f"{out}.json"
-    path.write_text(json.dumps(cfg))
-    return run_cli_here("train", "--config", path, "--out", tmp_path / out, "--quiet")
+    return train_here(tmp_path, out, cfg)
 
 
 def test_the_head_trains_on_the_learned_headings_prior_and_leaves_the_heading_net_as_it_was(tmp_path, data):

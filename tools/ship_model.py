@@ -76,11 +76,10 @@ def main(run: Path, target: Path, targets: Path | None = None) -> None:
     params = sum(p.numel() for p in model.parameters())
     init = f"`{cfg['init']}`" if cfg.get('init') else 'scratch'
     if 'derived_from' in init_meta:   # tools/drop_decoder_layers.py wrote it
-        derived = init_meta
-        init += (f": `{derived['derived_from']}` cut to {derived['decoder_layers_kept']} decoder layer(s) "
-                 f"(`tools/drop_decoder_layers.py {derived['derived_from']} "
-                 f"--keep {derived['decoder_layers_kept']} --out {cfg['init']}`; that model's own command is in "
-                 f"its metadata, `{derived.get('command', '?')}`)")
+        init += (f": `{init_meta['derived_from']}` cut to {init_meta['decoder_layers_kept']} decoder layer(s) "
+                 f"(`tools/drop_decoder_layers.py {init_meta['derived_from']} "
+                 f"--keep {init_meta['decoder_layers_kept']} --out {cfg['init']}`; that model's own command is in "
+                 f"its metadata, `{init_meta.get('command', '?')}`)")
     card = f"""# {target.stem}
 
 Forecaster (AutoBots-family, {params} parameters, d_model {model.cfg.d_model}, {model.cfg.encoder_layers} encoder and

@@ -108,8 +108,8 @@ def mlp(x: np.ndarray, weights: list[np.ndarray]) -> np.ndarray:
     W as torch's (out, in)) with ReLU between, its output added to the agent's x axis and made a unit
     vector (..., 2) in the agent's frame (model/heading_net.HeadingNet is the same network in torch)."""
     for k in range(0, len(weights), 2):
-        # einsum, not a BLAS matmul: BLAS's worker threads spin on after a call and starved the rollout's
-        # numba threads that follow (the prior took twice as long on two threads), for a product this small.
+        # einsum, not a BLAS matmul: BLAS's worker threads spin on after a call and slow the rollout's numba
+        # threads that follow (the prior 1.3x at 40 agents: docs/notebook/2026-12-21-goal-headings.md#costs).
         x = np.einsum("...i,oi->...o", x, weights[k]) + weights[k + 1]
         if k + 2 < len(weights):
             x = np.maximum(x, 0.0)

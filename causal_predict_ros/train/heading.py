@@ -20,7 +20,7 @@ from ..errors import DatasetError
 from ..model.heading_net import HeadingNet
 from ..sim import dataset
 from ..sim.headings import features
-from .loop import _hide, late_starts
+from .loop import late_starts
 
 LATE_START_PROB = 0.3
 BATCH = 512
@@ -42,7 +42,7 @@ def samples(path: Path, late_start_prob: float | None = None, seed: int = 0) -> 
     goal = np.where(follower[..., None], past[np.arange(S)[:, None], leader, -1], goal)
     prob = LATE_START_PROB if late_start_prob is None else late_start_prob
     hidden = late_starts((S, N), prob, np.random.default_rng(seed))
-    seen = _hide(past, hidden).astype(np.float64)
+    seen = np.where(hidden[..., None], np.nan, past)
     x, frames, usable = features(seen)
     to_goal = goal - np.nan_to_num(seen[:, :, -1])
     local = np.einsum("bnk,bnak->bna", to_goal, frames)

@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from scorecard_table import rows  # noqa: E402  (a probe beside this one: its reading of a record)
 
 SCORES = (("AUC", "open_area", "auc"), ("Spearman", "open_area", "spearman"), ("ACE-NC", "open_area", "ace_nc"),
           ("ACE-DC / zero's", "open_area", "dc_vs_zero"), ("ACE-IC / zero's", "open_area", "ic_vs_zero"),
@@ -21,8 +25,8 @@ SCORES = (("AUC", "open_area", "auc"), ("Spearman", "open_area", "spearman"), ("
 
 def entry(arg: str) -> dict:
     path, _, key = arg.partition(":")
-    models = json.load(open(path))["models"]
-    return models[key] if key else next(iter(models.values()))
+    open_area, density = rows(json.loads(Path(path).read_text()), key or None)
+    return {"open_area": open_area, "density": density}
 
 
 def main(argv: list[str]) -> None:

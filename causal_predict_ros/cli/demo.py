@@ -98,12 +98,14 @@ def cmd_demo(args) -> int:
                 failed = f"no forecasts within {FIRST_FORECAST_TIMEOUT:.0f} s"
                 break
             time.sleep(0.1)
-        print(f"nodes up after {time.monotonic() - start:.1f} s; running {args.duration:g} s", flush=True)
-        next_status = time.monotonic() + args.status_every
-        while failed is None and time.monotonic() - start < args.duration:
+        up = time.monotonic()
+        print(f"nodes up after {up - start:.1f} s; running {args.duration:g} s", flush=True)
+        # The duration counts from the first forecast: a slow start-up must not eat the run.
+        next_status = up + args.status_every
+        while failed is None and time.monotonic() - up < args.duration:
             time.sleep(0.1)
             if time.monotonic() >= next_status:
-                print(_line(time.monotonic() - start, monitor.status()), flush=True)
+                print(_line(time.monotonic() - up, monitor.status()), flush=True)
                 next_status += args.status_every
     finally:
         codes = {}

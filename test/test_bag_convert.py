@@ -11,7 +11,7 @@ from causal_predict_ros.bags.evaluate import evaluate
 from causal_predict_ros.io import crowd, table
 from causal_predict_ros.sim import dataset
 from causal_predict_ros.sim.scene_set import PresentRemoval, load_scenes
-from helpers import run_cli, run_cli_here
+from helpers import run_cli_here
 
 T0 = 1000.0
 
@@ -77,8 +77,8 @@ def _train(tmp_path, data, method, out):
     """One epoch of a tiny model on a converted folder, through the command line."""
     cfg = tmp_path / f"{method}.yaml"
     cfg.write_text(f"method: {method}\ntrain_data: {data}\nval_data: {data}\nepochs: 1\nbatch_size: 8\nthreads: 1\n")
-    return run_cli("train", "--config", cfg, "--out", out, "--quiet",
-                   "--set", 'model={"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}')
+    return run_cli_here("train", "--config", cfg, "--out", out, "--quiet",
+                        "--set", 'model={"d_model": 16, "heads": 2, "ff": 32, "projection": [32, 16]}')
 
 
 def _ground_truth(frames, delay=0.0, offset=0.0):
@@ -131,8 +131,8 @@ def test_recorded_ground_truth_labels_the_windows(tmp_path):
 
 def test_a_converted_bag_evaluates_and_trains_with_the_prediction_loss(tmp_path, reference):
     write_crowd(tmp_path / "bag", "sensor_msgs/msg/PointCloud2", crowd_frames())
-    assert run_cli("bag", "convert", tmp_path / "bag", "--out", tmp_path / "data", "--quiet").returncode == 0
-    r = run_cli("eval", "--model", "synthetic_ranking", "--data", tmp_path / "data", "--json", tmp_path / "e.json")
+    assert run_cli_here("bag", "convert", tmp_path / "bag", "--out", tmp_path / "data", "--quiet").returncode == 0
+    r = run_cli_here("eval", "--model", "synthetic_ranking", "--data", tmp_path / "data", "--json", tmp_path / "e.json")
     assert r.returncode == 0, r.stderr
     metrics = json.loads((tmp_path / "e.json").read_text())
     assert metrics["ade"] > 0 and metrics["ace"] is None and metrics["ace_dc"] is None
@@ -187,7 +187,7 @@ def test_a_type_the_bag_does_not_define_is_one_line(tmp_path):
     with write_bag(tmp_path / "bag") as writer:
         conn = writer.add_connection("/people", "pedsim_msgs/msg/AgentStates", msgdef="", rihs01="RIHS01_" + "0" * 64)
         writer.write(conn, 1, b"\x00\x01\x00\x00")
-    r = run_cli("bag", "convert", tmp_path / "bag", "--out", tmp_path / "out", "--topic", "/people")
+    r = run_cli_here("bag", "convert", tmp_path / "bag", "--out", tmp_path / "out", "--topic", "/people")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not (tmp_path / "out").exists()
 

@@ -117,7 +117,7 @@ def test_bag_holds_the_file_positions_at_the_annotation_times(tmp_path):
 
 def test_rate_hz_interpolates_inside_each_track_span_only(tmp_path):
     src = write_rows(tmp_path / "s.txt", SMALL)
-    r = run_cli("bag", "from-ethucy", src, "--out", tmp_path / "bag", "--rate-hz", 10, "--storage", "sqlite3")
+    r = run_cli_here("bag", "from-ethucy", src, "--out", tmp_path / "bag", "--rate-hz", 10, "--storage", "sqlite3")
     assert r.returncode == 0, r.stderr
     msgs = decode(tmp_path / "bag")
     # 0 .. 0.8 s and 24.0 .. 24.4 s every 0.1 s: 4 intervals per annotated step, none inside the jump.
@@ -138,7 +138,7 @@ def test_rate_hz_interpolates_inside_each_track_span_only(tmp_path):
 # -- bad input: one line, exit 2, nothing left behind --------------------------------------------------
 
 def test_missing_file(tmp_path):
-    r = run_cli("bag", "from-ethucy", tmp_path / "nope.txt", "--out", tmp_path / "bag")
+    r = run_cli_here("bag", "from-ethucy", tmp_path / "nope.txt", "--out", tmp_path / "bag")
     assert "no such file" in one_line_error(r)
     assert list(tmp_path.iterdir()) == []
 
@@ -146,8 +146,8 @@ def test_missing_file(tmp_path):
 @pytest.mark.parametrize("rate", ["0", "-2.5", "nan", "1000"])
 def test_bad_rate(tmp_path, rate):
     src = write_rows(tmp_path / "s.txt", SMALL)
-    assert "--rate-hz" in one_line_error(run_cli("bag", "from-ethucy", src, "--out", tmp_path / "bag",
-                                                 "--rate-hz", rate))
+    assert "--rate-hz" in one_line_error(run_cli_here("bag", "from-ethucy", src, "--out", tmp_path / "bag",
+                                                      "--rate-hz", rate))
     assert [p.name for p in tmp_path.iterdir()] == ["s.txt"]
 
 
@@ -155,7 +155,7 @@ def test_existing_out_is_left_as_it_was(tmp_path):
     src = write_rows(tmp_path / "s.txt", SMALL)
     (tmp_path / "bag").mkdir()
     (tmp_path / "bag" / "keep").write_text("mine")
-    assert "already exists" in one_line_error(run_cli("bag", "from-ethucy", src, "--out", tmp_path / "bag"))
+    assert "already exists" in one_line_error(run_cli_here("bag", "from-ethucy", src, "--out", tmp_path / "bag"))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag", "s.txt"]
     assert [p.name for p in (tmp_path / "bag").iterdir()] == ["keep"]
 
@@ -172,7 +172,7 @@ def test_unwritable_out(tmp_path, where):
         ro.mkdir()
         ro.chmod(0o555)
     try:
-        assert "cannot write here" in one_line_error(run_cli("bag", "from-ethucy", src, "--out", out))
+        assert "cannot write here" in one_line_error(run_cli_here("bag", "from-ethucy", src, "--out", out))
         assert not ro.exists() or list(ro.iterdir()) == []
     finally:
         if ro.exists():

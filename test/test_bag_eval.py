@@ -21,8 +21,8 @@ def test_info_finds_the_track_topic_and_its_agents(tmp_path):
 
 
 def test_eval_of_a_simulated_bag_scores_forecasts_and_effects(tmp_path):
-    r = run_cli("bag", "eval", BAGS / "sim_open_area", "--model", "synthetic_ranking_present", "--json",
-                tmp_path / "eval.json", "--plots", tmp_path / "plots", "--quiet")
+    r = run_cli_here("bag", "eval", BAGS / "sim_open_area", "--model", "synthetic_ranking_present", "--json",
+                     tmp_path / "eval.json", "--plots", tmp_path / "plots", "--quiet")
     assert r.returncode == 0, r.stderr
     m = json.loads((tmp_path / "eval.json").read_text())
     assert m["scored"] > 100 and m["effect_pairs"] > 100
@@ -32,8 +32,8 @@ def test_eval_of_a_simulated_bag_scores_forecasts_and_effects(tmp_path):
 
 
 def test_eval_of_real_pedestrians_has_no_causal_error(tmp_path):
-    r = run_cli("bag", "eval", BAGS / "zara1_test", "--model", "synthetic_ranking", "--json", tmp_path / "e.json",
-                "--quiet")
+    r = run_cli_here("bag", "eval", BAGS / "zara1_test", "--model", "synthetic_ranking", "--json", tmp_path / "e.json",
+                     "--quiet")
     assert r.returncode == 0, r.stderr
     m = json.loads((tmp_path / "e.json").read_text())
     assert m["scored"] > 100 and m["ace"] is None and m["effect_pairs"] == 0

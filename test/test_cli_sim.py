@@ -31,7 +31,7 @@ def test_no_visibility_flag(tmp_path):
     path = _scenes(tmp_path / "in.npz", positions=pos, velocities=np.array([[[1.0, 0], [0, 0]]]),
                    goals=np.array([[[9.0, 0], [-2.0, 0]]]), present=np.ones((1, 2), bool), leader=None)
     for flag, expected in (([], False), (["--no-visibility"], True)):
-        r = run_cli("sim", "run", "--input", path, "--output", tmp_path / "o.npz", "--frames", "1", *flag)
+        r = run_cli_here("sim", "run", "--input", path, "--output", tmp_path / "o.npz", "--frames", "1", *flag)
         assert r.returncode == 0, r.stderr
         with np.load(tmp_path / "o.npz") as z:
             assert bool(z["neighbors"][0, 0, 0, 1]) is expected
@@ -65,12 +65,12 @@ def test_bad_input_one_line_error_no_output(tmp_path, case):
 
 
 def test_show_draws_a_png(tmp_path):
-    r = run_cli("sim", "generate", "--scenario", "open_area", "--scenes", "3", "--seed", "0", "--out", tmp_path / "d",
-                "--quiet")
+    r = run_cli_here("sim", "generate", "--scenario", "open_area", "--scenes", "3", "--seed", "0",
+                     "--out", tmp_path / "d", "--quiet")
     assert r.returncode == 0, r.stderr
     png = tmp_path / "s.png"
-    r = run_cli("sim", "show", tmp_path / "d", "--out", png, "--scenes", "0,2")
+    r = run_cli_here("sim", "show", tmp_path / "d", "--out", png, "--scenes", "0,2")
     assert r.returncode == 0, r.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    r = run_cli("sim", "show", tmp_path / "d", "--out", tmp_path / "t.png", "--scenes", "7")
+    r = run_cli_here("sim", "show", tmp_path / "d", "--out", tmp_path / "t.png", "--scenes", "7")
     assert r.returncode != 0 and "0..2" in r.stderr and not (tmp_path / "t.png").exists()

@@ -9,7 +9,7 @@ import pytest
 
 from causal_predict_ros.sim import dataset
 from causal_predict_ros.sim.dataset import DatasetError, generate, load
-from helpers import run_cli
+from helpers import run_cli_here
 
 STATS_KEYS = {"scenes", "agents_per_scene", "non_causal_per_scene", "direct_causal_per_scene",
               "indirect_causal_per_scene", "ambiguous_per_scene"}
@@ -52,11 +52,12 @@ def test_present_removal_dataset(tmp_path):
 
 
 def test_generate_cli_and_bad_options(tmp_path):
-    r = run_cli("sim", "generate", "--scenario", "density", "--scenes", "2", "--seed", "1", "--out", tmp_path / "d",
-                "--json", tmp_path / "s.json", "--quiet")
+    r = run_cli_here("sim", "generate", "--scenario", "density", "--scenes", "2", "--seed", "1",
+                     "--out", tmp_path / "d", "--json", tmp_path / "s.json", "--quiet")
     assert r.returncode == 0, r.stderr
     assert STATS_KEYS <= set(json.loads((tmp_path / "s.json").read_text()))
-    r = run_cli("sim", "generate", "--scenario", "density", "--scenes", "0", "--seed", "1", "--out", tmp_path / "e")
+    r = run_cli_here("sim", "generate", "--scenario", "density", "--scenes", "0", "--seed", "1",
+                     "--out", tmp_path / "e")
     assert r.returncode != 0 and "Traceback" not in r.stderr and "--scenes" in r.stderr
 
 

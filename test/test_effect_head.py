@@ -135,12 +135,12 @@ def test_training_the_head_from_a_model_without_one(tmp_path, data):
     losses = [float(row.split(",")[4]) for row in (tmp_path / "learns" / "metrics.csv").read_text().split()[1:]]
     assert losses[-1] < losses[0]
     r = run_cli_here("eval", "--model", tmp_path / "learns" / "best.pt", "--data", data / "val", "--json",
-                tmp_path / "eval.json", "--threads", "1")
+                     tmp_path / "eval.json", "--threads", "1")
     assert r.returncode == 0, r.stderr[-2000:]
     result = json.loads((tmp_path / "eval.json").read_text())
     assert result["estimator"] == "head" and result["ace"] is not None and result["auc"] is not None
     r = run_cli_here("eval", "--model", plain, "--data", data / "val", "--estimator", "head", "--json",
-                tmp_path / "no.json")
+                     tmp_path / "no.json")
     assert r.returncode == 2 and "effect head" in r.stderr and not (tmp_path / "no.json").exists()
 
 

@@ -13,7 +13,7 @@ from causal_predict_ros.ethucy import windows as win
 from causal_predict_ros.ethucy.files import read_scene
 from causal_predict_ros.sim.dataset import generate, scenes_of_windows
 from causal_predict_ros.sim.scene_set import load_scenes
-from helpers import run_cli
+from helpers import run_cli_here
 
 ROOT = Path(__file__).resolve().parents[1]
 ETHUCY = ROOT.parent / "shared" / "data" / "ethucy"
@@ -73,7 +73,7 @@ def assert_same_windows(direct, converted):
 
 def windows_through_a_bag(tmp_path, text_file):
     bag, data = tmp_path / "bag", tmp_path / "data"
-    r = run_cli("bag", "from-ethucy", text_file, "--out", bag)
+    r = run_cli_here("bag", "from-ethucy", text_file, "--out", bag)
     assert r.returncode == 0, r.stderr
     convert(bag, data, progress=False)
     return stored_windows(data)
@@ -152,7 +152,7 @@ def fake_benchmark(root):
 
 def test_prepare_writes_loadable_folds_and_resumes(tmp_path):
     root = fake_benchmark(tmp_path / "ethucy")
-    r = run_cli("ethucy", "prepare", "--root", root, "--out", tmp_path / "data", "--fractions", "1", "0.5")
+    r = run_cli_here("ethucy", "prepare", "--root", root, "--out", tmp_path / "data", "--fractions", "1", "0.5")
     assert r.returncode == 0, r.stderr
     for fold in folds.FOLDS:
         for split in ("train", "train_50", "val", "test"):
@@ -160,12 +160,12 @@ def test_prepare_writes_loadable_folds_and_resumes(tmp_path):
     scenes = load_scenes(tmp_path / "data" / "eth" / "test")
     assert len(scenes) == SCORED and scenes.cf is None and scenes.effects is None
     stamp = (tmp_path / "data" / "eth" / "test" / "stats.json").stat().st_mtime_ns
-    r = run_cli("ethucy", "prepare", "--root", root, "--out", tmp_path / "data")
+    r = run_cli_here("ethucy", "prepare", "--root", root, "--out", tmp_path / "data")
     assert r.returncode == 0 and (tmp_path / "data" / "eth" / "test" / "stats.json").stat().st_mtime_ns == stamp
 
 
 def test_prepare_without_the_benchmark_is_a_one_line_error(tmp_path):
-    r = run_cli("ethucy", "prepare", "--root", tmp_path / "nowhere", "--out", tmp_path / "data")
+    r = run_cli_here("ethucy", "prepare", "--root", tmp_path / "nowhere", "--out", tmp_path / "data")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "no ETH-UCY files" in r.stderr
     assert not (tmp_path / "data").exists() or not any((tmp_path / "data").rglob("*.npz"))
 
@@ -235,8 +235,8 @@ def _sim_to_real_config(tmp_path, benchmark, method, **extra):
 def test_sim_to_real_trains_each_method(tmp_path, benchmark, method):
     import csv
     run = tmp_path / "run"
-    r = run_cli("train", "--config", _sim_to_real_config(tmp_path, benchmark, method), "--out", run,
-                "--set", f"model={TINY}", "--quiet")
+    r = run_cli_here("train", "--config", _sim_to_real_config(tmp_path, benchmark, method), "--out", run,
+                     "--set", f"model={TINY}", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     rows = list(csv.DictReader(open(run / "metrics.csv")))
     assert len(rows) == 2 and all(float(row["val_ade"]) > 0 for row in rows)
@@ -266,7 +266,7 @@ def test_runner_writes_results_skips_finished_runs_and_tabulates(tmp_path, bench
     args = ["ethucy", "experiments", "--data", benchmark / "data", "--sim-data", benchmark / "sim", "--out",
             tmp_path / "runs", "--config", config, "--folds", "zara1", "--methods", "baseline", "ranking",
             "--fractions", "1", "0.5", "--set", f"model={TINY}", "--quiet"]
-    r = run_cli(*args)
+    r = run_cli_here(*args)
     assert r.returncode == 0, r.stderr[-2000:]
     results = sorted((tmp_path / "runs").glob("zara1/*/result.json"))
     assert [p.parent.name for p in results] == ["baseline_100_s0", "baseline_50_s0", "ranking_100_s0",
@@ -275,7 +275,7 @@ def test_runner_writes_results_skips_finished_runs_and_tabulates(tmp_path, bench
     assert first["test_agents"] == SCORED and first["val_ade"] > 0 and first["config"]["sim_data"] is None
     assert json.loads(results[2].read_text())["config"]["sim_data"] == str(benchmark / "sim")
     stamps = [p.stat().st_mtime_ns for p in results]
-    r = run_cli(*args)                                                   # everything done: nothing reruns
+    r = run_cli_here(*args)                                                   # everything done: nothing reruns
     assert r.returncode == 0 and [p.stat().st_mtime_ns for p in results] == stamps
     summary = experiments.summarise(tmp_path / "runs")
     assert summary["1.0"]["ranking"]["zara1"]["ade"] == pytest.approx(json.loads(results[2].read_text())["test_ade"])

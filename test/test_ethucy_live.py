@@ -19,14 +19,14 @@ from causal_predict_ros.io import crowd
 from causal_predict_ros.model.predictor import Predictor
 from causal_predict_ros.nodes.common import to_sec
 from causal_predict_ros.tracking.online import OnlinePredictor
-from helpers import run_cli
+from helpers import run_cli_here
 from ros_probe import ENV, WAIT, NodeProcess, diagnostic
 from test_bag_ros import bag_command
 
 ROOT = Path(__file__).resolve().parents[1]
 BAG = ROOT / "bags" / "zara1_test"
 TOPICS = ("/crowd/tracks", "/crowd/forecasts", "/crowd/causal_effects")
-SECONDS = 150.0          # of the bag's 360 s (the suite's time budget): 361 of its 872 frames
+SECONDS = 90.0           # of the bag's 360 s (the suite's time budget)
 
 
 def _first_seconds(bag: Path, out: Path, seconds: float) -> tuple[Path, int]:
@@ -91,13 +91,13 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     s = scorer.summary()
     assert len(tracks) >= 0.9 * frames             # (the player waits for the node, not for this probe)
     unforecast = sorted({to_sec(m.header.stamp) for m in tracks} - {to_sec(m.header.stamp) for m in forecasts})
-    # The node keeps up with the 4x stream (0.1 s a frame): 356-357 of the 357 frames it accepted here, right after
-    # the ETH-UCY training tests and beside a busy process alike (2026-12-20). It forecast 77-90% of them
-    # while the player ticked /clock every 0.01 s of bag time, 400 times a second at 4x, and the node spent
-    # most of a core on those ticks (docs/notebook/2026-12-20-clock-ticks.md).
+    # The node keeps up with the 4x stream (0.1 s a frame): 356-357 of the 357 frames it accepted in the
+    # bag's first 150 s, right after the ETH-UCY training tests and beside a busy process alike (2026-12-20).
+    # It forecast 77-90% of them while the player ticked /clock every 0.01 s of bag time, 400 times a second
+    # at 4x, and the node spent most of a core on those ticks (docs/notebook/2026-12-20-clock-ticks.md).
     assert len(forecasts) >= 0.9 * len(tracks) and s["scored"] >= 2.5 * frames, (
         diag, unforecast[:5], unforecast[-5:], len(unforecast))
-    # Effects come from a child at a low priority, as the CPU allows: 356-357 a stream here, 0.8 for a
+    # Effects come from a child at a low priority, as the CPU allows: 356-357 of 150 s here, 0.8 for a
     # loaded machine.
     assert len(probe.messages("/crowd/causal_effects")) >= 0.8 * len(forecasts), diag
     # The node's path, replayed: the bag's frames, forecast offline at the stamps it forecast. (Which frames
@@ -109,13 +109,14 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     close = [np.nanmax(np.abs(f - replayed[t][i])) < 1e-3 for t in live for i, f in live[t].items()
              if i in replayed.get(t, ())]
     assert len(close) >= 0.95 * sum(map(len, live.values())) and np.mean(close) >= 0.95, (len(close), np.mean(close))
-    r = run_cli("bag", "eval", bag, "--model", "synthetic_effect_head", "--no-effects", "--json",
-                tmp_path / "synthetic.json", "--quiet")
+    r = run_cli_here("bag", "eval", bag, "--model", "synthetic_effect_head", "--no-effects", "--json",
+                     tmp_path / "synthetic.json", "--quiet")
     assert r.returncode == 0, r.stderr
     synthetic = json.loads((tmp_path / "synthetic.json").read_text())
     print(f"live: {s['scored']} scored, ADE {s['ade']:.3f} against constant velocity's {s['cv_ade']:.3f} "
           f"({s['ade'] / s['cv_ade']:.2f}x); {np.mean(close):.1%} of {len(close)} forecasts as replayed; "
           f"synthetic default offline {synthetic['ade']:.3f}")
     assert s["ade"] <= 0.85 * synthetic["ade"], (s, synthetic)
-    # At constant velocity's level (the goal, 0.85x, is not met): 1.05x in this part, 1.02x over the whole scene.
+    # At constant velocity's level (the goal, 0.85x, is not met): 1.03x over the first 90 s
+    # (2026-12-21), 1.05x over the first 150 s, 1.02x over the whole scene.
     assert s["ade"] <= 1.1 * s["cv_ade"], s

@@ -41,7 +41,7 @@ def test_train_each_method(tmp_path, data, method):
     run = tmp_path / "run"
     extra = {"effect_weight": 100.0} if method == "counterfactual" else {}
     r = run_cli_here("train", "--config", _config(tmp_path, data, method, **extra), "--out", run, "--set",
-                f"model={TINY}", "--quiet")
+                     f"model={TINY}", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     assert (run / "best.pt").exists() and (run / "last.pt").exists()
     rows = _rows(run)
@@ -58,7 +58,7 @@ def test_frozen_projection_head_keeps_its_initial_weights(tmp_path, data):
     r = run_cli_here("train", "--config", _config(tmp_path, data), "--out", first, "--set", f"model={TINY}", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     r = run_cli_here("train", "--config", _config(tmp_path, data, "ranking", init=str(first / "last.pt"), lr=1e-2),
-                "--out", frozen, "--set", f"model={TINY}", "--set", "freeze_projection=true", "--quiet")
+                     "--out", frozen, "--set", f"model={TINY}", "--set", "freeze_projection=true", "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     before, after = (checkpoint.load(run / "last.pt")[0].state_dict() for run in (first, frozen))
     for name in before:
@@ -66,7 +66,7 @@ def test_frozen_projection_head_keeps_its_initial_weights(tmp_path, data):
             assert torch.equal(before[name], after[name]), name
     assert not torch.equal(before["embed.weight"], after["embed.weight"])
     r = run_cli_here("train", "--config", _config(tmp_path, data, "ranking", init=str(first / "last.pt"), epochs=2),
-                "--out", frozen, "--set", f"model={TINY}", "--resume", "--quiet")     # head no longer frozen
+                     "--out", frozen, "--set", f"model={TINY}", "--resume", "--quiet")     # head no longer frozen
     assert r.returncode != 0 and "freeze_projection" in r.stderr and "Traceback" not in r.stderr
 
 

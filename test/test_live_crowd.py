@@ -55,3 +55,19 @@ def test_warmup_hands_out_the_crowd_it_would_have_after_that_long():
     assert abs(warm.time - 20.0) < 1e-9 and warm.replaced == cold.replaced > 0
     a, b = warm.tracks(), cold.tracks()
     assert np.array_equal(a[0], b[0]) and np.allclose(a[1], b[1])
+
+
+def test_a_walker_held_up_is_replaced_after_held_up_seconds_and_not_before():
+    from causal_predict_ros.sim.live import HELD_UP_SECONDS
+    live = LiveCrowd("open_area", seed=4, tick=0.1)
+    slot = int(np.flatnonzero(live.present & (live.crowd.leader[0] < 0))[0])
+    pin, held = live.crowd.pos[0, slot].copy(), int(live.ids[slot])
+    live.crowd.goal[0, slot] = pin + np.array([20.0, 0.0])   # far: it cannot arrive while held
+    while live.time < HELD_UP_SECONDS - 0.5:
+        live.crowd.pos[0, slot] = pin                         # boxed in: every step starts where it was
+        live.step()
+        assert held in live.tracks()[0].tolist()
+    while live.time < HELD_UP_SECONDS + 0.5 and held in live.tracks()[0].tolist():
+        live.crowd.pos[0, slot] = pin
+        live.step()
+    assert held not in live.tracks()[0].tolist() and live.held_up >= 1

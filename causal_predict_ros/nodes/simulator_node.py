@@ -137,6 +137,7 @@ class SimulatorNode(Node):
 
     def on_diagnostics(self) -> None:
         values = {"ticks": self.ticks, "agents": int(self.crowd.present.sum()), "replaced": self.crowd.replaced,
+                  "held_up": self.crowd.held_up,
                   "ground_truth_published": self.gt_published, "ground_truth_skipped": self.gt_skipped,
                   "ground_truth_unheard": self.gt_unheard,
                   "ground_truth_last_ms": round(self.gt_seconds * 1000, 1)}

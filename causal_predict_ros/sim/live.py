@@ -1,7 +1,11 @@
 """A continuous crowd for the simulator node: one scene stepped tick by tick, arrivals replaced.
 
 Agents that reach their goal (or wander far off) are replaced by a walker drawn from a fresh layout of
-the same scenario, with a new id, so the crowd never empties. :meth:`LiveCrowd.ground_truth` gives
+the same scenario, with a new id, so the crowd never empties. So are walkers held up (under
+HELD_UP_DISTANCE in HELD_UP_SECONDS): every fresh density layout sends its walkers through the same
+few metres, and without this rule that crowd locks into an ORCA deadlock within a minute and a half
+(from 60 s on, 65-95% of its walkers slower than 0.3 m/s, against 4% in the density scene sets:
+docs/notebook/2026-12-22-live-jam.md). :meth:`LiveCrowd.ground_truth` gives
 the true effect matrix by removal ``present``: from the current state, one counterfactual rollout per
 agent (all in one batch), PRED_FRAMES ahead, compared with the factual rollout (labels.present_removal,
 the datasets' rule).
@@ -22,6 +26,8 @@ from .params import SimParams
 ARRIVED = 0.6          # m from the goal: the walker is done
 WORLD_LIMIT = 30.0     # m from the origin: a walker this far out is replaced too
 SPAWN_CLEARANCE = 1.0  # m to every present agent
+HELD_UP_SECONDS = 10.0   # a walker that has not moved HELD_UP_DISTANCE in this long is replaced
+HELD_UP_DISTANCE = 1.5   # m
 
 
 @dataclass
@@ -57,6 +63,9 @@ class LiveCrowd:
         ticks_per_frame = max(1, int(round(p.frame_dt / self.tick)))
         self.recent_neighbours: deque[np.ndarray] = deque(maxlen=OBS_FRAMES * ticks_per_frame)
         self.replaced = 0
+        self.held_up = 0       # of the replaced, those held up
+        # Where each walker was when it last moved HELD_UP_DISTANCE, and when.
+        self.anchor, self.anchor_time = self.crowd.pos[0].copy(), np.zeros(n_slots)
         for _ in range(int(round(warmup / self.tick))):
             self.step()
 
@@ -75,7 +84,7 @@ class LiveCrowd:
         return self.ids[m].copy(), self.crowd.pos[0, m].copy(), self.crowd.vel[0, m].copy()
 
     def step(self) -> None:
-        """Advance one tick, then replace the walkers that arrived."""
+        """Advance one tick, then replace the walkers that arrived or are held up."""
         p = replace(self.p, steps_per_frame=self.steps_per_tick)
         _, nbrs = rollout(self.crowd, 1, p)
         self.recent_neighbours.append(nbrs[0, :, 0])
@@ -84,8 +93,13 @@ class LiveCrowd:
 
     def _replace_arrivals(self) -> None:
         c = self.crowd
+        moved = np.linalg.norm(c.pos[0] - self.anchor, axis=-1) >= HELD_UP_DISTANCE
+        self.anchor[moved], self.anchor_time[moved] = c.pos[0, moved], self.time
+        held_up = self.time - self.anchor_time > HELD_UP_SECONDS
         dist = np.linalg.norm(c.pos[0] - c.goal[0], axis=-1)
-        done = self.present & (c.leader[0] < 0) & ((dist < ARRIVED) | (np.linalg.norm(c.pos[0], axis=-1) > WORLD_LIMIT))
+        far = np.linalg.norm(c.pos[0], axis=-1) > WORLD_LIMIT
+        done = self.present & (c.leader[0] < 0) & ((dist < ARRIVED) | far | held_up)
+        self.held_up += int((done & held_up & (dist >= ARRIVED)).sum())
         for slot in np.flatnonzero(done):
             c.remove(np.array([slot]))
             self._spawn(int(slot))
@@ -106,6 +120,7 @@ class LiveCrowd:
         c.pos[0, slot], c.goal[0, slot] = start, lay.goal[k]
         c.vel[0, slot] = heading / max(np.linalg.norm(heading), 1e-9)
         c.present[0, slot], c.leader[0, slot] = True, -1
+        self.anchor[slot], self.anchor_time[slot] = start, self.time
         c.last_seen[0, slot, :] = NEVER
         c.last_seen[0, :, slot] = NEVER
         for past in self.recent_neighbours:

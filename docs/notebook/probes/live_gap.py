@@ -12,7 +12,7 @@ heading rule's angle to the true goal, and how fast the walkers go, live and in 
 
     .venv/bin/python docs/notebook/probes/live_gap.py runs/hd/QR.pt models/synthetic_effect_head.pt \
         [--scenario density] [--seconds 60] [--swap] [--sets SET ...] \
-        [--out docs/results/goal_headings/live_gap_density.json]
+        [--out docs/results/live_jam/live_gap_density.json]
 """
 from __future__ import annotations
 

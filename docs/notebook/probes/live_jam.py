@@ -24,7 +24,7 @@ def main() -> None:
     args = ap.parse_args()
     live = LiveCrowd(args.scenario, args.seed, tick=0.1)
     ticks_per_block = 300
-    for block in range(int(args.seconds / (ticks_per_block * live.tick))):
+    for _ in range(int(args.seconds / (ticks_per_block * live.tick))):
         speed = []
         for k in range(ticks_per_block):
             live.step()

@@ -1,6 +1,8 @@
 """Running the command-line tool as a user would (a separate process, output captured), or its main() in
 this process (run_cli_here: trainings, evaluations and error cases on tiny data, where a new interpreter's
-imports, torch's seconds, would be most of the time)."""
+imports, torch's seconds, would be most of the time). A child process that a command forks in this
+process (the bag reader) writes to the test's real stderr, not to the captured one: the tests that
+check what a command prints on error run it in its own process."""
 import io
 import os
 import signal
@@ -23,9 +25,11 @@ def run_cli_here(*args) -> subprocess.CompletedProcess:
 
     from causal_predict_ros.cli.main import main
     out, err = io.StringIO(), io.StringIO()
-    # main() installs its own SIGTERM handler, sets torch's thread count and seeds it: none of that
-    # outlives the call, so that no test depends on which ran before it.
+    # main() installs its own SIGTERM handler, sets torch's thread count and seeds it, and `bag eval`
+    # sets an environment variable for oneDNN: none of that outlives the call, so that no test (nor a
+    # process a later test starts) depends on which ran before it.
     sigterm, threads, rng = signal.getsignal(signal.SIGTERM), torch.get_num_threads(), torch.get_rng_state()
+    environ = dict(os.environ)
     try:
         with redirect_stdout(out), redirect_stderr(err):
             try:
@@ -36,6 +40,8 @@ def run_cli_here(*args) -> subprocess.CompletedProcess:
                 traceback.print_exc()
                 status = 1
     finally:
+        os.environ.clear()
+        os.environ.update(environ)
         signal.signal(signal.SIGTERM, sigterm)
         torch.set_num_threads(threads)
         torch.set_rng_state(rng)

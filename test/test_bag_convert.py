@@ -11,7 +11,7 @@ from causal_predict_ros.bags.evaluate import evaluate
 from causal_predict_ros.io import crowd, table
 from causal_predict_ros.sim import dataset
 from causal_predict_ros.sim.scene_set import PresentRemoval, load_scenes
-from helpers import run_cli_here
+from helpers import run_cli, run_cli_here
 
 T0 = 1000.0
 
@@ -187,7 +187,7 @@ def test_a_type_the_bag_does_not_define_is_one_line(tmp_path):
     with write_bag(tmp_path / "bag") as writer:
         conn = writer.add_connection("/people", "pedsim_msgs/msg/AgentStates", msgdef="", rihs01="RIHS01_" + "0" * 64)
         writer.write(conn, 1, b"\x00\x01\x00\x00")
-    r = run_cli_here("bag", "convert", tmp_path / "bag", "--out", tmp_path / "out", "--topic", "/people")
+    r = run_cli("bag", "convert", tmp_path / "bag", "--out", tmp_path / "out", "--topic", "/people")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not (tmp_path / "out").exists()
 

@@ -138,7 +138,7 @@ def test_rate_hz_interpolates_inside_each_track_span_only(tmp_path):
 # -- bad input: one line, exit 2, nothing left behind --------------------------------------------------
 
 def test_missing_file(tmp_path):
-    r = run_cli_here("bag", "from-ethucy", tmp_path / "nope.txt", "--out", tmp_path / "bag")
+    r = run_cli("bag", "from-ethucy", tmp_path / "nope.txt", "--out", tmp_path / "bag")
     assert "no such file" in one_line_error(r)
     assert list(tmp_path.iterdir()) == []
 

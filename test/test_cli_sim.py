@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from helpers import run_cli, run_cli_here
+from helpers import run_cli_here
 
 
 def _scenes(path, **override):
@@ -16,7 +16,7 @@ def _scenes(path, **override):
 
 def test_run_writes_trajectories_and_neighbours(tmp_path):
     out = tmp_path / "out.npz"
-    r = run_cli("sim", "run", "--input", _scenes(tmp_path / "in.npz"), "--output", out)
+    r = run_cli_here("sim", "run", "--input", _scenes(tmp_path / "in.npz"), "--output", out)
     assert r.returncode == 0, r.stderr
     with np.load(out) as z:
         assert z["trajectories"].shape == (1, 3, 20, 2)

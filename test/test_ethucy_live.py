@@ -19,7 +19,7 @@ from causal_predict_ros.io import crowd
 from causal_predict_ros.model.predictor import Predictor
 from causal_predict_ros.nodes.common import to_sec
 from causal_predict_ros.tracking.online import OnlinePredictor
-from helpers import run_cli_here
+from helpers import run_cli
 from ros_probe import ENV, WAIT, NodeProcess, diagnostic
 from test_bag_ros import bag_command
 
@@ -97,8 +97,8 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     # at 4x, and the node spent most of a core on those ticks (docs/notebook/2026-12-20-clock-ticks.md).
     assert len(forecasts) >= 0.9 * len(tracks) and s["scored"] >= 2.5 * frames, (
         diag, unforecast[:5], unforecast[-5:], len(unforecast))
-    # Effects come from a child at a low priority, as the CPU allows: 356-357 of 150 s here, 0.8 for a
-    # loaded machine.
+    # Effects come from a child at a low priority, as the CPU allows: 356-357 of the 357 frames of 150 s
+    # here, 0.8 for a loaded machine.
     assert len(probe.messages("/crowd/causal_effects")) >= 0.8 * len(forecasts), diag
     # The node's path, replayed: the bag's frames, forecast offline at the stamps it forecast. (Which frames
     # it forecasts depends on the machine's load; the whole bag's offline ADE differed from the live one by
@@ -109,8 +109,9 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     close = [np.nanmax(np.abs(f - replayed[t][i])) < 1e-3 for t in live for i, f in live[t].items()
              if i in replayed.get(t, ())]
     assert len(close) >= 0.95 * sum(map(len, live.values())) and np.mean(close) >= 0.95, (len(close), np.mean(close))
-    r = run_cli_here("bag", "eval", bag, "--model", "synthetic_effect_head", "--no-effects", "--json",
-                     tmp_path / "synthetic.json", "--quiet")
+    # Its own process: `bag eval` forks a reader, and this one has DDS and the probe's threads running.
+    r = run_cli("bag", "eval", bag, "--model", "synthetic_effect_head", "--no-effects", "--json",
+                tmp_path / "synthetic.json", "--quiet")
     assert r.returncode == 0, r.stderr
     synthetic = json.loads((tmp_path / "synthetic.json").read_text())
     print(f"live: {s['scored']} scored, ADE {s['ade']:.3f} against constant velocity's {s['cv_ade']:.3f} "
@@ -118,5 +119,5 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
           f"synthetic default offline {synthetic['ade']:.3f}")
     assert s["ade"] <= 0.85 * synthetic["ade"], (s, synthetic)
     # At constant velocity's level (the goal, 0.85x, is not met): 1.03x over the first 90 s
-    # (2026-12-21), 1.05x over the first 150 s, 1.02x over the whole scene.
+    # (printed by this test, AMD EPYC, 2026-12-21), 1.05x over the first 150 s, 1.02x over the whole scene.
     assert s["ade"] <= 1.1 * s["cv_ade"], s

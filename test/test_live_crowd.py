@@ -67,7 +67,23 @@ def test_a_walker_held_up_is_replaced_after_held_up_seconds_and_not_before():
         live.crowd.pos[0, slot] = pin                         # boxed in: every step starts where it was
         live.step()
         assert held in live.tracks()[0].tolist()
-    while live.time < HELD_UP_SECONDS + 0.5 and held in live.tracks()[0].tolist():
+    while held in live.tracks()[0].tolist():
+        assert live.time < HELD_UP_SECONDS + 0.5
         live.crowd.pos[0, slot] = pin
+        before = live.held_up
         live.step()
-    assert held not in live.tracks()[0].tolist() and live.held_up >= 1
+    assert live.held_up == before + 1 and live.present[slot] and live.ids[slot] != held
+    newcomer = int(live.ids[slot])
+    for _ in range(30):                                       # the new walker's clock starts at its spawn
+        live.step()
+    assert newcomer in live.tracks()[0].tolist()
+
+
+def test_a_slot_without_a_free_start_is_filled_when_one_frees():
+    live = LiveCrowd("open_area", seed=5, tick=0.1)
+    slot = int(np.flatnonzero(live.present & (live.crowd.leader[0] < 0))[0])
+    n = int(live.present.sum())
+    live.crowd.remove(np.array([slot]))
+    live.vacant.add(slot)                                     # as after a spawn that found no free start
+    live.step()
+    assert live.present[slot] and slot not in live.vacant and int(live.present.sum()) >= n

@@ -27,7 +27,7 @@ FIRST_FORECAST_TIMEOUT = 120.0   # s: node start-up (torch import, model load, d
 def add_parser(sub) -> None:
     p = sub.add_parser("demo", help="run the simulator and predictor nodes and report live accuracy, causal "
                                     "error and latency")
-    p.add_argument("--duration", type=float, default=60.0, help="seconds of running nodes (default 60)")
+    p.add_argument("--duration", type=float, default=60.0, help="seconds to run from the first forecast (default 60)")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
     p.add_argument("--scenario", default="open_area", choices=SCENARIOS)
     p.add_argument("--seed", type=int, default=0)
@@ -99,7 +99,8 @@ def cmd_demo(args) -> int:
                 break
             time.sleep(0.1)
         up = time.monotonic()
-        print(f"nodes up after {up - start:.1f} s; running {args.duration:g} s", flush=True)
+        if failed is None:
+            print(f"nodes up after {up - start:.1f} s; running {args.duration:g} s", flush=True)
         # The duration counts from the first forecast: a slow start-up must not eat the run.
         next_status = up + args.status_every
         while failed is None and time.monotonic() - up < args.duration:

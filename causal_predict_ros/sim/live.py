@@ -1,11 +1,11 @@
-"""A continuous crowd for the simulator node: one scene stepped tick by tick, arrivals replaced.
+"""A continuous crowd for the simulator node: one scene stepped tick by tick, arrivals and walkers held up replaced.
 
 Agents that reach their goal (or wander far off) are replaced by a walker drawn from a fresh layout of
 the same scenario, with a new id, so the crowd never empties. So are walkers held up (under
 HELD_UP_DISTANCE in HELD_UP_SECONDS): every fresh density layout sends its walkers through the same
 few metres, and without this rule that crowd locks into an ORCA deadlock within a minute and a half
-(from 60 s on, 65-95% of its walkers slower than 0.3 m/s, against 4% in the density scene sets:
-docs/notebook/2026-12-22-live-jam.md). :meth:`LiveCrowd.ground_truth` gives
+(from 60 s on, 66-96% of its walkers slower than 0.3 m/s over a frame, against 4% in the density
+scene sets: docs/notebook/2026-12-22-live-jam.md). :meth:`LiveCrowd.ground_truth` gives
 the true effect matrix by removal ``present``: from the current state, one counterfactual rollout per
 agent (all in one batch), PRED_FRAMES ahead, compared with the factual rollout (labels.present_removal,
 the datasets' rule).
@@ -44,7 +44,8 @@ class LiveCrowd:
         """``warmup``: seconds simulated before the crowd is handed out. The scenario's layout starts every
         walker at once, a transient unlike the steady crowd that arrivals keep up later (on the open area
         the shipped model's ADE is 0.58 m against constant velocity's 0.53 m over the first 30 s, and
-        0.44 against 0.51 m over the 250 s after: docs/notebook/probes/live_effects.py --ade)."""
+        0.44 against 0.51 m over the 250 s after, measured before the held-up rule:
+        docs/notebook/probes/live_effects.py --ade)."""
         if scenario not in scenarios.SAMPLERS:
             raise ValueError(f"unknown scenario {scenario!r}; choose one of {', '.join(scenarios.SCENARIOS)}")
         self.scenario, self.p = scenario, p
@@ -63,7 +64,8 @@ class LiveCrowd:
         ticks_per_frame = max(1, int(round(p.frame_dt / self.tick)))
         self.recent_neighbours: deque[np.ndarray] = deque(maxlen=OBS_FRAMES * ticks_per_frame)
         self.replaced = 0
-        self.held_up = 0       # of the replaced, those held up
+        self.held_up = 0       # of the replaced, those held up (neither arrived nor strayed)
+        self.vacant: set[int] = set()   # slots emptied whose new walker found no free start yet: retried each tick
         # Where each walker was when it last moved HELD_UP_DISTANCE, and when.
         self.anchor, self.anchor_time = self.crowd.pos[0].copy(), np.zeros(n_slots)
         for _ in range(int(round(warmup / self.tick))):
@@ -99,12 +101,18 @@ class LiveCrowd:
         dist = np.linalg.norm(c.pos[0] - c.goal[0], axis=-1)
         far = np.linalg.norm(c.pos[0], axis=-1) > WORLD_LIMIT
         done = self.present & (c.leader[0] < 0) & ((dist < ARRIVED) | far | held_up)
-        self.held_up += int((done & held_up & (dist >= ARRIVED)).sum())
+        for slot in sorted(self.vacant):                 # walkers that found no free start before
+            if self._spawn(slot):
+                self.vacant.discard(slot)
         for slot in np.flatnonzero(done):
             c.remove(np.array([slot]))
-            self._spawn(int(slot))
+            if not self._spawn(int(slot)):
+                self.vacant.add(int(slot))
+            elif dist[slot] >= ARRIVED and not far[slot]:
+                self.held_up += 1
 
-    def _spawn(self, slot: int) -> None:
+    def _spawn(self, slot: int) -> bool:
+        """A new walker in ``slot``; False when no start was free of the others (the slot stays empty)."""
         c = self.crowd
         others = c.pos[0, self.present]
         for _ in range(20):
@@ -115,7 +123,7 @@ class LiveCrowd:
             if len(others) == 0 or np.linalg.norm(others - start, axis=-1).min() >= SPAWN_CLEARANCE:
                 break
         else:
-            return          # no free start this tick; the slot stays empty and is retried at the next arrival
+            return False
         heading = lay.goal[k] - start
         c.pos[0, slot], c.goal[0, slot] = start, lay.goal[k]
         c.vel[0, slot] = heading / max(np.linalg.norm(heading), 1e-9)
@@ -128,6 +136,7 @@ class LiveCrowd:
             past[:, slot] = False
         self.ids[slot] = self._new_id()
         self.replaced += 1
+        return True
 
     def snapshot(self) -> Snapshot:
         """A copy of the present state, for labelling while the crowd goes on."""

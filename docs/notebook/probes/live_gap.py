@@ -6,12 +6,12 @@ Runs the live crowd of ``--scenario`` (sim/live.py, the simulator node's, with t
 for ``--seconds``; every 4th tick (0.4 s) both models estimate the whole effect matrix on the same
 history (tracking/'s, as the node builds it) and are paired with the simulator's `present` ground
 truth. Prints and writes per-group errors (affected agent's distance to its goal, observed steps; the
-affected agent and the neighbour held up, under SLOW, or not), each
+affected agent and the neighbour slow, under live_jam.SLOW over its last frame, or not), each
 heading rule's angle to the true goal, and how fast the walkers go, live and in the scene sets given
 (``--sets``, at their present frame).
 
     .venv/bin/python docs/notebook/probes/live_gap.py runs/hd/QR.pt models/synthetic_effect_head.pt \
-        [--scenario density] [--seconds 60] [--swap] [--sets SET ...] \
+        [--scenario density] [--seconds 60] [--swap] [--no-held-up] [--sets SET ...] \
         [--out docs/results/live_jam/live_gap_density.json]
 """
 from __future__ import annotations
@@ -23,6 +23,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from live_jam import SLOW, without_held_up_rule  # a probe beside this one
 
 from causal_predict_ros import Predictor
 from causal_predict_ros.constants import DIRECT_CAUSAL, FRAME_DT, INDIRECT_CAUSAL, NON_CAUSAL, OBS_FRAMES
@@ -31,7 +32,6 @@ from causal_predict_ros.sim.live import LiveCrowd
 from causal_predict_ros.tracking.online import OnlinePredictor
 
 GOAL_BINS = (0.0, 2.0, 5.0, 10.0, np.inf)      # m from the affected agent to its goal
-SLOW = 0.3                                      # m/s: a walker this slow is held up
 CATEGORIES = {"nc": NON_CAUSAL, "dc": DIRECT_CAUSAL, "ic": INDIRECT_CAUSAL}
 
 
@@ -110,7 +110,7 @@ def collect(models: list[str], scenario: str, seconds: float, seed: int,
 
 def speeds(speed: np.ndarray) -> dict:
     """How jammed a crowd is: its walkers' speeds (m/s)."""
-    return {"walkers": int(len(speed)), "mean_m_s": float(speed.mean()), "p10_m_s": float(np.percentile(speed, 10)),
+    return {"samples": int(len(speed)), "mean_m_s": float(speed.mean()), "p10_m_s": float(np.percentile(speed, 10)),
             "below_0.3_m_s": float((speed < SLOW).mean())}
 
 
@@ -171,9 +171,12 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--swap", action="store_true", help="also each head on the other's heading rule")
+    ap.add_argument("--no-held-up", action="store_true", help="the crowd without the held-up rule")
     ap.add_argument("--sets", type=Path, nargs="*", default=[], help="scene sets whose walkers' speeds to set beside")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
+    if args.no_held_up:
+        without_held_up_rule()
     pairs, agents = collect(args.models, args.scenario, args.seconds, args.seed, args.swap)
     a, b = args.models
     names = [a, b] + ([f"{a} head, {b} rule", f"{b} head, {a} rule"] if args.swap else [])

@@ -3,12 +3,14 @@ what the simulator's ground truth costs, every 15 s of the crowd's time (after t
 at one thread, each pass timed three times after one untimed.
 
     .venv/bin/python docs/notebook/probes/live_prior_cost.py runs/hd/QR.pt models/synthetic_effect_head.pt \
-        [--ticks 900]
+        [--ticks 900] [--no-held-up]
 """
 from __future__ import annotations
 
 import argparse
 import time
+
+from live_jam import without_held_up_rule  # a probe beside this one
 
 from causal_predict_ros import Predictor
 from causal_predict_ros.sim.live import LiveCrowd
@@ -19,7 +21,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("models", nargs=2)
     ap.add_argument("--ticks", type=int, default=900)
+    ap.add_argument("--no-held-up", action="store_true", help="the crowd without the held-up rule")
     args = ap.parse_args()
+    if args.no_held_up:
+        without_held_up_rule()
     predictors = [Predictor.load(m, threads=1) for m in args.models]
     live = LiveCrowd("density", 0, tick=0.1, warmup=30.0)
     online = OnlinePredictor(predictors[0])

@@ -64,7 +64,7 @@ class LiveCrowd:
         ticks_per_frame = max(1, int(round(p.frame_dt / self.tick)))
         self.recent_neighbours: deque[np.ndarray] = deque(maxlen=OBS_FRAMES * ticks_per_frame)
         self.replaced = 0
-        self.held_up = 0       # of the replaced, those held up (neither arrived nor strayed)
+        self.held_up = 0       # walkers taken out for being held up (neither arrived nor strayed)
         self.vacant: set[int] = set()   # slots emptied whose new walker found no free start yet: retried each tick
         # Where each walker was when it last moved HELD_UP_DISTANCE, and when.
         self.anchor, self.anchor_time = self.crowd.pos[0].copy(), np.zeros(n_slots)
@@ -106,10 +106,10 @@ class LiveCrowd:
                 self.vacant.discard(slot)
         for slot in np.flatnonzero(done):
             c.remove(np.array([slot]))
+            if dist[slot] >= ARRIVED and not far[slot]:
+                self.held_up += 1
             if not self._spawn(int(slot)):
                 self.vacant.add(int(slot))
-            elif dist[slot] >= ARRIVED and not far[slot]:
-                self.held_up += 1
 
     def _spawn(self, slot: int) -> bool:
         """A new walker in ``slot``; False when no start was free of the others (the slot stays empty)."""

@@ -8,7 +8,7 @@ from helpers import run_cli
 
 def test_demo_runs_both_nodes_and_leaves_a_bag_a_summary_and_a_plot(tmp_path):
     out = tmp_path / "demo"
-    r = run_cli("demo", "--duration", "8", "--status-every", "2", "--out", out, timeout=400)
+    r = run_cli("demo", "--duration", "12", "--status-every", "3", "--out", out, timeout=400)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "agents" in r.stdout and "summary:" in r.stdout
     s = json.loads((out / "summary.json").read_text())

@@ -104,12 +104,13 @@ class LiveCrowd:
         for slot in sorted(self.vacant):                 # walkers that found no free start before
             if self._spawn(slot):
                 self.vacant.discard(slot)
-        for slot in np.flatnonzero(done):
-            c.remove(np.array([slot]))
-            if dist[slot] >= ARRIVED and not far[slot]:
+        for s in np.flatnonzero(done):
+            taken = int(s)
+            c.remove(np.array([taken]))
+            if dist[taken] >= ARRIVED and not far[taken]:
                 self.held_up += 1
-            if not self._spawn(int(slot)):
-                self.vacant.add(int(slot))
+            if not self._spawn(taken):
+                self.vacant.add(taken)
 
     def _spawn(self, slot: int) -> bool:
         """A new walker in ``slot``; False when no start was free of the others (the slot stays empty)."""

@@ -167,8 +167,9 @@ def test_a_head_can_train_on_a_prior_some_frames_old(tmp_path, data, monkeypatch
     def recording(history, *args, **rule):
         seen.append(history.shape[2])
         return prior_effects(history, *args, **rule)
-    prior_effects = loop.prior_effects
-    monkeypatch.setattr(loop, "prior_effects", recording)
+    from causal_predict_ros.sim import prior as prior_module  # what the loop's PriorSettings calls
+    prior_effects = prior_module.prior_effects
+    monkeypatch.setattr(prior_module, "prior_effects", recording)
     model = {**TINY, "effect_head": 32, "effect_prior": 1, "effect_prior_steps": 2}
     r = _train(tmp_path, data, "lagged", model=model, effect_head_weight=100.0, effect_prior_lag=2, epochs=2)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -446,13 +447,13 @@ def test_a_prior_heading_needs_a_known_rule_and_a_prior(extra):
 
 
 def test_the_predictor_reads_the_prior_with_the_models_heading_rule(monkeypatch):
-    from causal_predict_ros.model import predictor as predictor_module
+    from causal_predict_ros.sim import prior as prior_module
     torch.manual_seed(0)
     cfg = {**TINY, "effect_head": 32, "effect_prior": 3, "effect_prior_steps": 3}
     model = Forecaster(ModelConfig.from_dict({**cfg, "effect_prior_heading": "full_speed"})).eval()
     rules = []
-    real = predictor_module.prior_effects
-    monkeypatch.setattr(predictor_module, "prior_effects",
+    real = prior_module.prior_effects
+    monkeypatch.setattr(prior_module, "prior_effects",
                         lambda *a, heading_rule="displacement", heading_weights=None, **k: rules.append(
                             (heading_rule, heading_weights)) or real(*a, heading_rule=heading_rule,
                                                                      heading_weights=heading_weights, **k))

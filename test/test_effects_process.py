@@ -65,9 +65,7 @@ def test_the_prior_process_computes_the_predictors_rollout_prior():
     from causal_predict_ros.tracking.effects_process import PriorProcess
     history = np.cumsum(np.random.default_rng(3).normal(0, 0.3, (6, 8, 2)), axis=1)
     predictor = Predictor.load("synthetic_effect_head")
-    cfg = predictor.model.cfg
-    process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps, heading=cfg.effect_prior_heading,
-                           heading_weights=predictor.heading_weights)
+    process = PriorProcess(predictor.model.prior_settings())
     try:
         got = process.prior(history)
         with pytest.raises(EffectsProcessError, match="history must have shape"):
@@ -100,8 +98,8 @@ def test_a_child_has_its_rollout_compiled_and_cached_before_it_says_ready(child,
     parent's priority, and numba caches it."""
     from causal_predict_ros.tracking.effects_process import PriorProcess
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))      # an empty cache, the child's own
-    cfg = Predictor.load("synthetic_effect_head").model.cfg
-    process = (PriorProcess(cfg.effect_prior, cfg.effect_prior_steps) if child == "prior"
+    settings = Predictor.load("synthetic_effect_head").model.prior_settings()
+    process = (PriorProcess(settings) if child == "prior"
                else EffectsProcess(resolve_model("synthetic_effect_head"), threads=1))
     process.close(timeout=120.0)                                # stopped before any request
     assert list(tmp_path.rglob("kernel.rollout_kernel-*.nbi")), sorted(p.name for p in tmp_path.rglob("*"))

@@ -224,6 +224,15 @@ class Forecaster(nn.Module):
         """The learned heading rule's weights for the prior (sim/prior.prior_effects), None without it."""
         return None if self.heading_net is None else self.heading_net.arrays()
 
+    def prior_settings(self):
+        """The rollout prior its effect head reads (sim/prior.PriorSettings), None for a model without one."""
+        from ..sim.prior import PriorSettings  # the rollout (numba) loads only for a model that needs it
+        cfg = self.cfg
+        if not cfg.effect_prior:
+            return None
+        return PriorSettings(cfg.effect_prior, cfg.effect_prior_steps, cfg.effect_prior_heading,
+                             self.heading_weights())
+
     def inputs(self, hist, valid):
         """Everything the layers need that no counterfactual changes: embedded histories (B, N, T, d),
         temporal padding (B, N, T), each social layer's geometry terms and which pairs it may connect

@@ -11,7 +11,6 @@ import torch
 
 from ..constants import EFFECT_ESTIMATORS
 from ..errors import ConfigError
-from ..sim.prior import prior_effects
 from . import allocator, checkpoint
 from .autobots import PRED, Forecaster
 from .histories import check_history
@@ -110,7 +109,6 @@ class Predictor:
         self.model = model.eval()
         self.metadata = metadata or {}
         self.estimator = choose_estimator(model, estimator)
-        self.heading_weights = model.heading_weights()     # the prior's learned heading rule, in numpy
 
     @classmethod
     def load(cls, path, threads: int | None = None, retain_memory: bool = True, estimator: str = "model") -> Predictor:
@@ -167,11 +165,10 @@ class Predictor:
     def rollout_prior(self, history) -> np.ndarray | None:
         """The rollout prior (N, N, guesses) the effect head reads for a history (N, 8, 2) (sim/prior.py),
         None for a model whose head reads none (or that has no head)."""
-        cfg = self.model.cfg
-        if self.model.effect_head is None or not cfg.effect_prior:
+        settings = self.model.prior_settings()
+        if self.model.effect_head is None or settings is None:
             return None
-        return prior_effects(self.check_history(history)[None], cfg.effect_prior, cfg.effect_prior_steps,
-                             heading_rule=cfg.effect_prior_heading, heading_weights=self.heading_weights)[0]
+        return settings.effects(self.check_history(history)[None])[0]
 
     def _encode(self, h: np.ndarray) -> Encoded:
         hist, valid, anchor = self._tensors(h)
@@ -182,10 +179,9 @@ class Predictor:
     def _head(self, encoded: Encoded, prior: np.ndarray | None) -> torch.Tensor:
         """The head's effects (B, N, N) for an encoding. An agent never observed has no history to
         remove: like the removal estimate, its effect is exactly 0."""
-        cfg = self.model.cfg
-        if prior is None and cfg.effect_prior:
-            prior = prior_effects(encoded.history, cfg.effect_prior, cfg.effect_prior_steps,
-                                  heading_rule=cfg.effect_prior_heading, heading_weights=self.heading_weights)
+        settings = self.model.prior_settings()
+        if prior is None and settings is not None:
+            prior = settings.effects(encoded.history)
         given = None if prior is None else torch.from_numpy(np.asarray(prior, np.float32))
         with torch.inference_mode():
             effects = self.model.pair_effects(encoded.memory, encoded.pairs, encoded.valid, given)

@@ -99,13 +99,11 @@ class PredictorNode(Node):
         # estimator: the forecasts, callbacks and DDS keep their latency however long a pass takes. (An
         # effect head's pass in the forecast worker, right after the forecasts, doubled their p95 latency
         # in the demo: 22 -> 44 ms, docs/notebook/2026-12-15-effect-head.md.)
-        cfg = predictor.model.cfg
-        stale_prior = effects and predictor.estimator == "head" and cfg.effect_prior > 0
+        prior = predictor.model.prior_settings()
+        stale_prior = effects and predictor.estimator == "head" and prior is not None
         self.effects_process = EffectsProcess(resolve_model(model), threads, estimator=predictor.estimator) \
             if effects else None
-        self.prior_process = PriorProcess(cfg.effect_prior, cfg.effect_prior_steps, threads,
-                                          heading=cfg.effect_prior_heading,
-                                          heading_weights=predictor.heading_weights) if stale_prior else None
+        self.prior_process = PriorProcess(prior, threads) if stale_prior else None
         self.priors = PriorCache() if stale_prior else None
         history = TrackHistory(max_gap=max_gap, forget_after=forget, max_coordinate=limits.max_coordinate,
                                max_tracks=limits.max_tracks)

@@ -27,6 +27,8 @@ it from the many look-alike non-causal pairs (docs/notebook/2026-12-21-direct-fl
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..constants import FRAME_DT, PRED_FRAMES, PRIOR_CHANNELS
@@ -127,3 +129,20 @@ def looks_direct(history: np.ndarray, max_neighbors: int = SimParams.max_neighbo
     present = np.all(np.isfinite(h[..., -1, :]), axis=-1)
     pair = present[..., :, None] & present[..., None, :] & ~np.eye(N, dtype=bool)
     return (direct & pair).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class PriorSettings:
+    """The rollout prior one model's effect head reads (its ModelConfig: ``effect_prior`` guesses at
+    ``effect_prior_steps`` ORCA steps a frame, agents heading by ``effect_prior_heading``, the learned
+    rule's network as numpy arrays), in one value that the predictor, the training loop and the node's
+    prior process (pickled) all compute it from."""
+    guesses: int
+    steps_per_frame: int = STEPS_PER_FRAME
+    heading_rule: str = "displacement"
+    heading_weights: list[np.ndarray] | None = None
+
+    def effects(self, history: np.ndarray) -> np.ndarray:
+        """prior_effects (B, N, N, guesses) of histories (B, N, T, 2)."""
+        return prior_effects(history, self.guesses, self.steps_per_frame, heading_rule=self.heading_rule,
+                             heading_weights=self.heading_weights)

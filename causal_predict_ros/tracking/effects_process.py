@@ -119,14 +119,12 @@ def _serve_effects(model: str, threads: int, niceness: int, estimator: str, conn
     _answer(conn, compute, niceness)
 
 
-def _serve_prior(guesses: int, steps: int, heading: str, weights, threads: int, niceness: int, conn) -> None:
+def _serve_prior(settings, threads: int, niceness: int, conn) -> None:
     _child_setup(threads, PRIOR_NAME)
     from ..model.histories import check_history
-    from ..sim.prior import prior_effects
 
     def compute(history):
-        return prior_effects(check_history(history)[None], guesses, steps, heading_rule=heading,
-                             heading_weights=weights)[0]
+        return settings.effects(check_history(history)[None])[0]
     try:
         compute(np.zeros((1, OBS_FRAMES, 2)))          # a first request: compiled (or loaded from the cache) now
     except Exception:                                  # a bug: the parent gets its traceback
@@ -220,15 +218,12 @@ class EffectsProcess(_Child):
 
 
 class PriorProcess(_Child):
-    """``prior(history)`` like :meth:`Predictor.rollout_prior`, for a head reading ``guesses`` guesses
-    rolled out at ``steps`` ORCA steps a frame with the agents' ``heading`` rule (sim/headings.py; the
-    learned rule's network ``heading_weights``, Forecaster.heading_weights), computed in a child process
-    (no model loaded there)."""
+    """``prior(history)`` like :meth:`Predictor.rollout_prior`, for a head reading the prior ``settings``
+    (sim/prior.PriorSettings, Forecaster.prior_settings), computed in a child process (no model loaded
+    there)."""
 
-    def __init__(self, guesses: int, steps: int, threads: int = 1, niceness: int = LOWEST_NICENESS,
-                 heading: str = "displacement", heading_weights: list | None = None):
-        super().__init__(_serve_prior, (int(guesses), int(steps), str(heading), heading_weights, threads, niceness),
-                         "prior process")
+    def __init__(self, settings, threads: int = 1, niceness: int = LOWEST_NICENESS):
+        super().__init__(_serve_prior, (settings, threads, niceness), "prior process")
 
     def prior(self, history) -> np.ndarray:
         return self._call(history)

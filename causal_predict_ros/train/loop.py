@@ -25,7 +25,6 @@ from ..model import checkpoint
 from ..model.autobots import Forecaster, ModelConfig
 from ..model.effect_head import grow_prior
 from ..model.predictor import Predictor
-from ..sim.prior import prior_effects
 from ..sim.scene_set import PresentRemoval, SceneSet, load_scenes
 from . import losses
 from .config import HEAD_CATEGORY_WEIGHTS, LABEL_FREE, TrainConfig, category_weighted
@@ -171,7 +170,6 @@ class TrainingObjective(torch.nn.Module):
     def __init__(self, model: Forecaster, cfg: TrainConfig):
         super().__init__()
         self.model, self.cfg = model, cfg
-        self.heading_weights = model.heading_weights()      # frozen (run): read once
 
     def forward(self, scenes: SceneSet, idx, rng, generator, sim: SceneSet | None = None, sim_idx=None):
         """(loss, prediction loss, regulariser, head loss, stats) of one batch; with ``sim`` (sim-to-real)
@@ -203,10 +201,7 @@ class TrainingObjective(torch.nn.Module):
         prior = None
         if cfg.effect_head_weight > 0 and cfg.model.effect_prior:     # from what the model sees: late starts hidden
             lag = int(rng.integers(0, cfg.effect_prior_lag + 1)) if cfg.effect_prior_lag else 0
-            prior = torch.from_numpy(prior_effects(seen[:, :, :seen.shape[2] - lag], cfg.model.effect_prior,
-                                                   cfg.model.effect_prior_steps,
-                                                   heading_rule=cfg.model.effect_prior_heading,
-                                                   heading_weights=self.heading_weights))
+            prior = torch.from_numpy(model.prior_settings().effects(seen[:, :, :seen.shape[2] - lag]))
         out = model(past, valid, with_effects=cfg.effect_head_weight > 0, prior=prior)
         pred, stats = losses.prediction_loss(out, future, target, cfg.ade_fde_weight)
         reg = head = pred * 0.0

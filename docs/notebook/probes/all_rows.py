@@ -11,7 +11,6 @@ import numpy as np
 
 from causal_predict_ros import Predictor
 from causal_predict_ros.constants import DIRECT_CAUSAL, INDIRECT_CAUSAL, NON_CAUSAL
-from causal_predict_ros.sim.prior import prior_effects
 from causal_predict_ros.sim.scene_set import load_scenes
 
 CATEGORIES = (("NC", NON_CAUSAL), ("DC", DIRECT_CAUSAL), ("IC", INDIRECT_CAUSAL))
@@ -33,9 +32,7 @@ def main() -> None:
             h = scenes.past[s, :n].astype(np.float64)
             prior = None
             if args.lag:                          # the tracks then: the window's last frames cut
-                cfg = p.model.cfg
-                prior = prior_effects(h[None, :, :-args.lag], cfg.effect_prior, cfg.effect_prior_steps,
-                                      heading_rule=cfg.effect_prior_heading, heading_weights=p.heading_weights)[0]
+                prior = p.model.prior_settings().effects(h[None, :, :-args.lag])[0]
             est = p.predict(h, prior=prior).effects
             true, cat = scenes.effects[s, :n, :n], scenes.category[s, :n, :n]
             for _, c in CATEGORIES:

@@ -20,7 +20,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from prior_steps import density_histories, median_ms  # noqa: E402
 
 from causal_predict_ros import Predictor  # noqa: E402
-from causal_predict_ros.sim import prior  # noqa: E402
 
 
 def main() -> None:
@@ -34,9 +33,8 @@ def main() -> None:
     trained = predictor.model.cfg
     for steps in (10, 5, 3):
         predictor.model.cfg = replace(trained, effect_prior_steps=steps)
-        p = median_ms(lambda h, s=steps: prior.prior_effects(h[None], trained.effect_prior, s,
-                                                             heading_rule=trained.effect_prior_heading,
-                                                             heading_weights=predictor.heading_weights), histories)
+        settings = predictor.model.prior_settings()
+        p = median_ms(lambda h, settings=settings: settings.effects(h[None]), histories)
         full = median_ms(lambda h: predictor.predict(h, effects=True), histories)
         print(f"{steps} steps a frame: prior {p:.0f} ms, forecasts and effects {full:.0f} ms")
     predictor.model.cfg = trained

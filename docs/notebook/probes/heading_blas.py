@@ -21,7 +21,6 @@ sys.path.insert(0, str(ROOT / "bench"))
 from bench_predict import crowd  # noqa: E402
 from causal_predict_ros import Predictor  # noqa: E402
 from causal_predict_ros.sim import headings  # noqa: E402
-from causal_predict_ros.sim.prior import prior_effects  # noqa: E402
 
 SHIPPED_MLP = headings.mlp
 
@@ -42,7 +41,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args()
     p = Predictor.load("synthetic_effect_head", threads=1)
-    cfg = p.model.cfg
+    settings = p.model.prior_settings()
     rng = np.random.default_rng(0)
     print(f"numba threads {numba.get_num_threads()}")
     for n in args.agents:
@@ -52,8 +51,7 @@ def main() -> None:
                 for name, mlp in (("einsum", SHIPPED_MLP), ("matmul", matmul_mlp)):
                     headings.mlp = mlp
                     start = time.perf_counter()
-                    prior_effects(h[None], cfg.effect_prior, cfg.effect_prior_steps, heading_rule="learned",
-                                  heading_weights=p.heading_weights)
+                    settings.effects(h[None])
                     times[name].append(1000 * (time.perf_counter() - start))
             headings.mlp = SHIPPED_MLP
             print(f"{n} agents: prior median einsum {np.median(times['einsum'][1:]):.1f} ms, "

@@ -48,9 +48,9 @@ def swapped(first: Predictor, second: Predictor) -> list[Predictor]:
     for head, rule_of in ((first, second), (second, first)):
         p = copy.copy(head)
         p.model = copy.copy(head.model)
-        object.__setattr__(p.model, "cfg", dataclasses.replace(
-            head.model.cfg, effect_prior_heading=rule_of.model.cfg.effect_prior_heading))
-        p.heading_weights = rule_of.heading_weights
+        own, other = head.model.prior_settings(), rule_of.model.prior_settings()
+        settings = dataclasses.replace(own, heading_rule=other.heading_rule, heading_weights=other.heading_weights)
+        p.model.prior_settings = lambda settings=settings: settings      # this copy only
         out.append(p)
     return out
 
@@ -86,8 +86,9 @@ def collect(models: list[str], scenario: str, seconds: float, seed: int,
         moved = walker & (steps >= 2)               # speed as for the sets: the last observed displacement
         crowd_speeds.append(np.linalg.norm(hist[moved, -1] - hist[moved, -2], axis=-1) / FRAME_DT)
         for p in predictors:
-            rule = p.model.cfg.effect_prior_heading
-            head = goal_heading(hist[None], rule, p.heading_weights)[0]
+            settings = p.model.prior_settings()
+            rule = settings.heading_rule
+            head = goal_heading(hist[None], rule, settings.heading_weights)[0]
             agents.append({"rule": rule,
                            "angle": angle(head, to_goal)[walker & (steps >= 2)].tolist(),
                            "goal_dist": np.linalg.norm(to_goal, axis=-1)[walker & (steps >= 2)].tolist()})

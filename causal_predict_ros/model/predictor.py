@@ -179,8 +179,8 @@ class Predictor:
     def _head(self, encoded: Encoded, prior: np.ndarray | None) -> torch.Tensor:
         """The head's effects (B, N, N) for an encoding. An agent never observed has no history to
         remove: like the removal estimate, its effect is exactly 0."""
-        settings = self.model.prior_settings()
-        if prior is None and settings is not None:
+        # The node gives the prior (computed in a process of its own): the settings are read only without one.
+        if prior is None and (settings := self.model.prior_settings()) is not None:
             prior = settings.effects(encoded.history)
         given = None if prior is None else torch.from_numpy(np.asarray(prior, np.float32))
         with torch.inference_mode():

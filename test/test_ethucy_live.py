@@ -18,6 +18,7 @@ from causal_predict_ros.evaluation.online import OnlineScorer
 from causal_predict_ros.io import crowd
 from causal_predict_ros.model.predictor import Predictor
 from causal_predict_ros.nodes.common import to_sec
+from causal_predict_ros.tracking.history import TrackHistory
 from causal_predict_ros.tracking.online import OnlinePredictor
 from helpers import run_cli
 from ros_probe import ENV, WAIT, NodeProcess, diagnostic
@@ -27,6 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BAG = ROOT / "bags" / "zara1_test"
 TOPICS = ("/crowd/tracks", "/crowd/forecasts", "/crowd/causal_effects")
 SECONDS = 90.0           # of the bag's 360 s (the suite's time budget)
+HISTORY_SPAN = TrackHistory().keep      # s of samples a track history keeps
 
 
 def _first_seconds(bag: Path, out: Path, seconds: float) -> tuple[Path, int]:
@@ -44,16 +46,17 @@ def _first_seconds(bag: Path, out: Path, seconds: float) -> tuple[Path, int]:
     return out, kept
 
 
-def _replayed(bag: Path, wanted, model) -> dict[float, dict[int, np.ndarray]]:
+def _replayed(bag: Path, wanted, model) -> tuple[dict[float, dict[int, np.ndarray]], list[float]]:
     """Forecasts of ``model`` by the node's prediction path (OnlinePredictor, as ``bag eval`` runs it) at the
     stamps in ``wanted``, every frame of ``bag`` added to its histories as the node adds each it takes (and
-    refuses the ones it refuses: ETH-UCY's scenes have gaps)."""
+    refuses the ones it refuses: ETH-UCY's scenes have gaps), and the stamps of all the bag's frames."""
     online = OnlinePredictor(Predictor.load(model, threads=1), effects=False)
-    out = {}
+    out, stamps = {}, []
     with bagio.open_bag(bag) as reader:
         for c, _, msg in bagio.messages(reader, reader.connections):
             header, ids, positions = formats.read_frame(c.msgtype, msg)
             stamp = crowd.to_sec(header.stamp)
+            stamps.append(stamp)
             try:
                 window = online.add(stamp, ids, positions)
             except CausalPredictError:
@@ -61,7 +64,7 @@ def _replayed(bag: Path, wanted, model) -> dict[float, dict[int, np.ndarray]]:
             if stamp in wanted:
                 result = online.forecast(window)
                 out[stamp] = {int(i): f for i, f in zip(result.ids, result.forecasts)}
-    return out
+    return out, stamps
 
 
 def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp_path):
@@ -102,20 +105,28 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     assert len(probe.messages("/crowd/causal_effects")) >= 0.8 * len(forecasts), diag
     # The node's path, replayed: the bag's frames, forecast offline at the stamps it forecast. (Which frames
     # it forecasts depends on the machine's load; the whole bag's offline ADE differed from the live one by
-    # 0.3% here and 2.7% in CI, on 1,242 against 1,191 scored forecasts. A frame its best-effort subscription
-    # dropped would change the next few forecasts: the 95%.)
+    # 0.3% here and 2.7% in CI, on 1,242 against 1,191 scored forecasts.) A frame that the node's best-effort
+    # subscription dropped changes the histories it keeps (HISTORY_SPAN s), so the forecasts the replay must
+    # give exactly are those with every frame of that span forecast by the node, hence received: one frame
+    # dropped in CI had made 5.1% of the 90 s stream's forecasts differ (2026-12-22). Replayed without one of
+    # its frames, the bag's forecasts differ 0.4-2.8 s after it and nowhere else (frames 50, 120, 200).
     live = {to_sec(m.header.stamp): crowd.read_forecasts(m) for m in forecasts}
-    replayed = _replayed(bag, live, "ethucy_zara1_ranking")
-    close = [np.nanmax(np.abs(f - replayed[t][i])) < 1e-3 for t in live for i, f in live[t].items()
+    replayed, stamps = _replayed(bag, live, "ethucy_zara1_ranking")
+    unseen = np.array(sorted(set(stamps) - set(live)))
+    received = [t for t in live if not np.any((unseen > t - HISTORY_SPAN) & (unseen < t))]
+    close = [np.nanmax(np.abs(f - replayed[t][i])) < 1e-3 for t in received for i, f in live[t].items()
              if i in replayed.get(t, ())]
-    assert len(close) >= 0.95 * sum(map(len, live.values())) and np.mean(close) >= 0.95, (len(close), np.mean(close))
+    assert len(close) == sum(len(live[t]) for t in received) and len(received) >= 0.5 * len(live), (
+        len(close), len(received), len(live), unseen)
+    assert np.mean(close) >= 0.99, (np.mean(close), len(close), unseen)
     # Its own process: `bag eval` forks a reader, and this one has DDS and the probe's threads running.
     r = run_cli("bag", "eval", bag, "--model", "synthetic_effect_head", "--no-effects", "--json",
                 tmp_path / "synthetic.json", "--quiet")
     assert r.returncode == 0, r.stderr
     synthetic = json.loads((tmp_path / "synthetic.json").read_text())
     print(f"live: {s['scored']} scored, ADE {s['ade']:.3f} against constant velocity's {s['cv_ade']:.3f} "
-          f"({s['ade'] / s['cv_ade']:.2f}x); {np.mean(close):.1%} of {len(close)} forecasts as replayed; "
+          f"({s['ade'] / s['cv_ade']:.2f}x); {np.mean(close):.1%} of {len(close)} forecasts as replayed "
+          f"({len(received)} of {len(live)} frames with every frame before received, {len(unseen)} unforecast); "
           f"synthetic default offline {synthetic['ade']:.3f}")
     assert s["ade"] <= 0.85 * synthetic["ade"], (s, synthetic)
     # At constant velocity's level (the goal, 0.85x, is not met): 1.03x over the first 90 s

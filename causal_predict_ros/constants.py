@@ -26,9 +26,9 @@ EFFECT_ESTIMATORS = ("model", "removal", "head")
 EFFECT_ESTIMATOR_HELP = ("how effects are estimated: model (the model's own way: its effect head if it has one), "
                          "removal (forecast again without each agent, the paper's), head (the learned effect head)")
 
-# The predictor node's and the demo's model: the one with a learned effect head. On fresh present-removal
-# test sets its effects separate causal from non-causal neighbours with AUC 0.947, where removing each
-# agent from the ranking model gave 0.72 (docs/results.md, "Causal effects online").
+# The predictor node's and the demo's model: the one with a learned effect head, whose effects follow the
+# present-removal truth far closer than removing each agent from the ranking model does (its scores:
+# models/synthetic_effect_head.md; the history: docs/results.md, "Causal effects online").
 DEFAULT_MODEL = "synthetic_effect_head"
 
 # `bag play --clock`: /clock ticks per wall second between messages, as ros2 bag play's default

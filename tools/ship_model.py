@@ -18,8 +18,9 @@ NODE_PRIOR = (" (the node runs the head on nearly every frame with a rollout pri
               "docs/interfaces.md, `predictor_node`)")
 
 
-def estimator_lines(model, targets: Path | None, shipped_as: str) -> tuple[str, str, dict]:
-    """The card's lines on how the model estimates effects, its scorecard table, and that scorecard."""
+def estimator_lines(model, targets: Path | None, shipped_as: str, run_file: Path) -> tuple[str, str, dict]:
+    """The card's lines on how the model estimates effects, its scorecard table, and that scorecard (the
+    record's entries for the model under its shipped name or as the run's file)."""
     if model.cfg.effect_head:
         prior = (f", reading {model.cfg.effect_prior} rollout guess{'es' if model.cfg.effect_prior > 1 else ''} of "
                  f"the crowd model (`sim/prior.py`) rolled out at {model.cfg.effect_prior_steps} ORCA steps a frame, "
@@ -37,7 +38,8 @@ def estimator_lines(model, targets: Path | None, shipped_as: str) -> tuple[str, 
     record = json.loads(targets.read_text())
     rows, kept = [], {}
     for spec, entry in record["models"].items():
-        if Path(spec.split(":")[0]).stem != shipped_as and spec.split(":")[0] != shipped_as:
+        name = spec.split(":")[0]
+        if Path(name).stem != shipped_as and name != shipped_as and Path(name).resolve() != run_file.resolve():
             continue
         kept[entry["estimator"]] = entry
         for test in ("open_area", "density"):
@@ -61,7 +63,7 @@ def main(run: Path, target: Path, targets: Path | None = None) -> None:
                                                                ("ade", "fde", "ace", "ace_nc", "ace_dc", "ace_ic",
                                                                 "auc", "spearman")}
                                                            for k, v in evals.items()})
-    how, effects_table, scorecard = estimator_lines(model, targets, target.stem)
+    how, effects_table, scorecard = estimator_lines(model, targets, target.stem, run / "best.pt")
     meta["effect_estimator"] = "head" if model.cfg.effect_head else "removal"
     if scorecard:
         meta["effect_targets"] = scorecard

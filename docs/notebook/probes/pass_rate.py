@@ -5,10 +5,10 @@
 
 Each argument names the records of tools/effect_targets.py for one model on the pairs of sets (the ten
 development pairs unless --seeds names others), DIR/s{seed}_{seed+1}_{TAG}.json, the record's first
-model or KEY; a seed's record is read from the first folder that has it. The count is how many of the ten meet every target. The
-rate models a fresh pair as the model's mean over the ten plus the set-to-set spread: a normal draw
-with the covariance of the first model's six scores around their mean (the same draws for every
-model, so the rates compare), and counts the draws that meet every target.
+model or KEY; a seed's record is read from the first folder that has it. The count is how many of the
+pairs meet every target. The rate models a fresh pair as the model's mean over the pairs plus the
+set-to-set spread: a normal draw with the covariance of the first model's six scores around their mean
+(the same draws for every model, so the rates compare), and counts the draws that meet every target.
 """
 from __future__ import annotations
 

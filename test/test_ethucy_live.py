@@ -106,19 +106,23 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     # The node's path, replayed: the bag's frames, forecast offline at the stamps it forecast. (Which frames
     # it forecasts depends on the machine's load; the whole bag's offline ADE differed from the live one by
     # 0.3% here and 2.7% in CI, on 1,242 against 1,191 scored forecasts.) A frame that the node's best-effort
-    # subscription dropped changes the histories it keeps (HISTORY_SPAN s), so the forecasts the replay must
-    # give exactly are those with every frame of that span forecast by the node, hence received: one frame
-    # dropped in CI had made 5.1% of the 90 s stream's forecasts differ (2026-12-22). Replayed without one of
-    # its frames, the bag's forecasts differ 0.4-2.8 s after it and nowhere else (frames 50, 120, 200).
+    # subscription dropped changes the histories it keeps (HISTORY_SPAN s), so the replay must give the same
+    # forecasts, to 1 mm and for the same agents, where every frame of that span was forecast by the node,
+    # hence received: one frame dropped in CI had made 5.1% of the 90 s stream's forecasts differ
+    # (2026-12-22). Replayed without one of its frames, the bag's forecasts differ 0.4-2.8 s after it and
+    # nowhere else (docs/notebook/probes/dropped_frame.py, docs/results/dropped_frame_zara1.txt). A frame
+    # received but skipped under load also leaves its span out: at the 10% unforecast allowed above, about a
+    # third of the frames keep theirs whole, so a quarter is asked.
     live = {to_sec(m.header.stamp): crowd.read_forecasts(m) for m in forecasts}
     replayed, stamps = _replayed(bag, live, "ethucy_zara1_ranking")
     unseen = np.array(sorted(set(stamps) - set(live)))
     received = [t for t in live if not np.any((unseen > t - HISTORY_SPAN) & (unseen < t))]
-    close = [np.nanmax(np.abs(f - replayed[t][i])) < 1e-3 for t in received for i, f in live[t].items()
-             if i in replayed.get(t, ())]
-    assert len(close) == sum(len(live[t]) for t in received) and len(received) >= 0.5 * len(live), (
-        len(close), len(received), len(live), unseen)
-    assert np.mean(close) >= 0.99, (np.mean(close), len(close), unseen)
+    assert len(received) >= 0.25 * len(live), (len(received), len(live), unseen)
+    other_agents = [(t, sorted(live[t]), sorted(replayed.get(t, ()))) for t in received
+                    if set(live[t]) != set(replayed.get(t, ()))]
+    assert not other_agents, other_agents[:3]
+    close = [np.nanmax(np.abs(f - replayed[t][i])) < 1e-3 for t in received for i, f in live[t].items()]
+    assert all(close), (np.mean(close), len(close), unseen)
     # Its own process: `bag eval` forks a reader, and this one has DDS and the probe's threads running.
     r = run_cli("bag", "eval", bag, "--model", "synthetic_effect_head", "--no-effects", "--json",
                 tmp_path / "synthetic.json", "--quiet")

@@ -41,6 +41,9 @@ def estimator_lines(model, targets: Path | None, shipped_as: str, run_file: Path
         name = spec.split(":")[0]
         if Path(name).stem != shipped_as and name != shipped_as and Path(name).resolve() != run_file.resolve():
             continue
+        if entry["estimator"] in kept:
+            raise SystemExit(f"{targets} scores the {entry['estimator']} estimator of {shipped_as} twice "
+                             f"({spec} and another): which one is the shipped model's is ambiguous")
         kept[entry["estimator"]] = entry
         for test in ("open_area", "density"):
             if entry.get(test):

@@ -5,10 +5,11 @@
 
 Each argument names the records of tools/effect_targets.py for one model on the pairs of sets (the ten
 development pairs unless --seeds names others), DIR/s{seed}_{seed+1}_{TAG}.json, the record's first
-model or KEY; a seed's record is read from the first folder that has it. The count is how many of the
-pairs meet every target. The rate models a fresh pair as the model's mean over the pairs plus the
-set-to-set spread: a normal draw with the covariance of the first model's six scores around their mean
-(the same draws for every model, so the rates compare), and counts the draws that meet every target.
+model or KEY (a folder's path holds no colon); a seed's record is read from the first folder that has
+it. The count is how many of the pairs meet every target. The rate models a fresh pair as the model's
+mean over the pairs plus the set-to-set spread: a normal draw with the covariance of the first model's
+six scores around their mean (the same draws for every model, so the rates compare), and counts the
+draws that meet every target.
 """
 from __future__ import annotations
 
@@ -27,7 +28,11 @@ def sets(sources: list[tuple[Path, str, str | None]], seeds) -> np.ndarray:
     """Scores (seed, target) from the first of ``sources`` (folder, tag, model key) with each seed's record."""
     out = []
     for s in seeds:
-        folder, tag, key = next(src for src in sources if (src[0] / f"s{s}_{s + 1}_{src[1]}.json").is_file())
+        found = [src for src in sources if (src[0] / f"s{s}_{s + 1}_{src[1]}.json").is_file()]
+        if not found:
+            raise SystemExit(f"no record s{s}_{s + 1}_TAG.json for seed {s} in "
+                             + ", ".join(str(folder) for folder, _, _ in sources))
+        folder, tag, key = found[0]
         out.append(scores(*rows(json.loads((folder / f"s{s}_{s + 1}_{tag}.json").read_text()), key)))
     return np.array(out)
 
@@ -41,7 +46,8 @@ def main() -> None:
     models = {}
     for spec in args.models:
         name, rest = spec.split("=", 1)
-        sources = [(Path(f), t, k[0] if k else None) for f, t, *k in (src.split(":") for src in rest.split(","))]
+        sources = [(Path(f), t, k[0] if k else None)             # a KEY may hold ":" (model:estimator)
+                   for f, t, *k in (src.split(":", 2) for src in rest.split(","))]
         models[name] = sets(sources, args.seeds)
     first = next(iter(models.values()))
     spread = np.cov((first - first.mean(0)).T)

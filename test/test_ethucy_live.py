@@ -111,8 +111,8 @@ def test_zara1_stream_through_the_node_with_the_real_pedestrian_model(probe, tmp
     # hence received: one frame dropped in CI had made 5.1% of the 90 s stream's forecasts differ
     # (2026-12-22). Replayed without one of its frames, the bag's forecasts differ 0.4-2.8 s after it and
     # nowhere else (docs/notebook/probes/dropped_frame.py, docs/results/dropped_frame_zara1.txt). A frame
-    # received but skipped under load also leaves its span out: at the 10% unforecast allowed above, about a
-    # third of the frames keep theirs whole, so a quarter is asked.
+    # received but skipped under load also leaves its span out: with 10% of the frames unforecast (the most
+    # allowed above), scattered, 0.9^10 = 35% keep the ten frames before them whole, so a quarter is asked.
     live = {to_sec(m.header.stamp): crowd.read_forecasts(m) for m in forecasts}
     replayed, stamps = _replayed(bag, live, "ethucy_zara1_ranking")
     unseen = np.array(sorted(set(stamps) - set(live)))

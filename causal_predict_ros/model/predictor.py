@@ -165,10 +165,8 @@ class Predictor:
     def rollout_prior(self, history) -> np.ndarray | None:
         """The rollout prior (N, N, guesses) the effect head reads for a history (N, 8, 2) (sim/prior.py),
         None for a model whose head reads none (or that has no head)."""
-        settings = self.model.prior_settings()
-        if self.model.effect_head is None or settings is None:
-            return None
-        return settings.effects(self.check_history(history)[None])[0]
+        settings = None if self.model.effect_head is None else self.model.prior_settings()
+        return None if settings is None else settings.effects(self.check_history(history)[None])[0]
 
     def _encode(self, h: np.ndarray) -> Encoded:
         hist, valid, anchor = self._tensors(h)

@@ -91,24 +91,24 @@ class LiveCrowd:
         _, nbrs = rollout(self.crowd, 1, p)
         self.recent_neighbours.append(nbrs[0, :, 0])
         self.time += self.tick
-        self._replace_arrivals()
+        self._replace_walkers()
 
-    def _replace_arrivals(self) -> None:
+    def _replace_walkers(self) -> None:
+        """New walkers for those that arrived, strayed or are held up, and for slots left vacant."""
         c = self.crowd
         moved = np.linalg.norm(c.pos[0] - self.anchor, axis=-1) >= HELD_UP_DISTANCE
         self.anchor[moved], self.anchor_time[moved] = c.pos[0, moved], self.time
         held_up = self.time - self.anchor_time > HELD_UP_SECONDS
-        dist = np.linalg.norm(c.pos[0] - c.goal[0], axis=-1)
+        arrived = np.linalg.norm(c.pos[0] - c.goal[0], axis=-1) < ARRIVED
         far = np.linalg.norm(c.pos[0], axis=-1) > WORLD_LIMIT
-        done = self.present & (c.leader[0] < 0) & ((dist < ARRIVED) | far | held_up)
+        done = self.present & (c.leader[0] < 0) & (arrived | far | held_up)
+        self.held_up += int((done & ~arrived & ~far).sum())
         for slot in sorted(self.vacant):                 # walkers that found no free start before
             if self._spawn(slot):
                 self.vacant.discard(slot)
         for s in np.flatnonzero(done):
             taken = int(s)
             c.remove(np.array([taken]))
-            if dist[taken] >= ARRIVED and not far[taken]:
-                self.held_up += 1
             if not self._spawn(taken):
                 self.vacant.add(taken)
 

@@ -138,9 +138,9 @@ class PriorSettings:
     rule's network as numpy arrays), in one value that the predictor, the training loop and the node's
     prior process (pickled) all compute it from."""
     guesses: int
-    steps_per_frame: int = STEPS_PER_FRAME
-    heading_rule: str = "displacement"
-    heading_weights: list[np.ndarray] | None = None
+    steps_per_frame: int
+    heading_rule: str
+    heading_weights: list[np.ndarray] | None      # None but for the learned rule
 
     def effects(self, history: np.ndarray) -> np.ndarray:
         """prior_effects (B, N, N, guesses) of histories (B, N, T, 2)."""
